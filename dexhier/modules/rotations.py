@@ -1,0 +1,191 @@
+"""Batched, differentiable rotation maths in MuJoCo's quaternion order (w, x, y, z).
+
+Every function accepts any number of leading batch dimensions: quaternions are ``[..., 4]``,
+rotation vectors ``[..., 3]``, matrices ``[..., 3, 3]`` and the 6-D representation of Zhou et
+al. ("On the Continuity of Rotation Representations in Neural Networks", 2019) ``[..., 6]``,
+laid out as the first two *columns* of the rotation matrix, ``[c0 (3), c1 (3)]``.
+
+Example:
+    >>> import math, torch
+    >>> q = axis_angle_to_quat(torch.tensor([0.0, 0.0, math.pi / 2]))
+    >>> round(float(quat_distance(q, quat_identity(()))), 4)
+    1.5708
+    >>> torch.allclose(rot6d_to_quat(quat_to_rot6d(q)), q, atol=1e-6)
+    True
+"""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = [
+    "axis_angle_to_quat",
+    "matrix_to_quat",
+    "matrix_to_rot6d",
+    "quat_conjugate",
+    "quat_distance",
+    "quat_identity",
+    "quat_multiply",
+    "quat_normalize",
+    "quat_rotate",
+    "quat_to_axis_angle",
+    "quat_to_matrix",
+    "quat_to_rot6d",
+    "rot6d_to_matrix",
+    "rot6d_to_quat",
+]
+
+# Below this norm a vector part is treated as zero and a Taylor expansion is used, so that
+# functions stay finite and differentiable at the identity.
+_SMALL = 1e-6
+
+
+def quat_identity(batch_shape: tuple[int, ...] | torch.Size, **tensor_kwargs) -> torch.Tensor:
+    """The identity rotation ``(1, 0, 0, 0)`` with shape ``[*batch_shape, 4]``."""
+    q = torch.zeros(*batch_shape, 4, **tensor_kwargs)
+    q[..., 0] = 1.0
+    return q
+
+
+def quat_normalize(q: torch.Tensor, eps: float = 1e-9) -> torch.Tensor:
+    """Scale ``q`` to unit norm (a zero quaternion stays finite: it is divided by ``eps``)."""
+    return q / q.norm(dim=-1, keepdim=True).clamp_min(eps)
+
+
+def quat_conjugate(q: torch.Tensor) -> torch.Tensor:
+    """The conjugate ``(w, -x, -y, -z)``: the inverse rotation of a unit quaternion."""
+    return torch.cat([q[..., :1], -q[..., 1:]], dim=-1)
+
+
+def quat_multiply(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``); broadcasts batch dims."""
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        dim=-1,
+    )
+
+
+def quat_rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Rotate vectors ``v [..., 3]`` by unit quaternions ``q [..., 4]``."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * torch.linalg.cross(u, v, dim=-1)
+    return v + w * t + torch.linalg.cross(u, t, dim=-1)
+
+
+def _safe_norm(v: torch.Tensor) -> torch.Tensor:
+    # The plain norm has an undefined gradient at zero; clamping the squared norm keeps the
+    # gradient finite (and zero) there.
+    return (v * v).sum(-1).clamp_min(_SMALL**2).sqrt()
+
+
+def quat_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Geodesic angle in radians, in ``[0, π]``, between the rotations ``a`` and ``b``.
+
+    Symmetric and blind to the sign of either quaternion (``q`` and ``-q`` are one rotation).
+    Inputs need not be exactly unit: the relative rotation is normalised first.
+    """
+    rel = quat_normalize(quat_multiply(a, quat_conjugate(b)))
+    return 2.0 * torch.atan2(_safe_norm(rel[..., 1:]), rel[..., 0].abs())
+
+
+def quat_to_axis_angle(q: torch.Tensor) -> torch.Tensor:
+    """Rotation vector (unit axis × angle, angle in ``[0, π]``) of the unit quaternion ``q``."""
+    q = quat_normalize(q)
+    # q and -q are the same rotation; choosing w >= 0 keeps the angle in [0, π].
+    q = torch.where(q[..., :1] < 0, -q, q)
+    w, v = q[..., :1], q[..., 1:]
+    sin_half = _safe_norm(v).unsqueeze(-1)
+    angle = 2.0 * torch.atan2(sin_half, w)
+    # angle / sin(angle / 2) → 2 / w as the angle → 0 (w ≈ 1 there).
+    scale = torch.where(sin_half > _SMALL, angle / sin_half, 2.0 / w.clamp_min(_SMALL))
+    return v * scale
+
+
+def axis_angle_to_quat(rotvec: torch.Tensor) -> torch.Tensor:
+    """Unit quaternion of the rotation vector ``rotvec`` (axis × angle in radians)."""
+    angle = _safe_norm(rotvec).unsqueeze(-1)
+    half = 0.5 * angle
+    # sin(θ/2)/θ → 1/2 − θ²/48 as θ → 0.
+    sinc_half = torch.where(angle > 1e-4, torch.sin(half) / angle, 0.5 - angle * angle / 48.0)
+    return torch.cat([torch.cos(half), rotvec * sinc_half], dim=-1)
+
+
+def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    """Rotation matrix ``[..., 3, 3]`` of ``q`` (normalised first)."""
+    w, x, y, z = quat_normalize(q).unbind(-1)
+    rows = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ]  # fmt: skip
+    return torch.stack(rows, dim=-1).reshape(*q.shape[:-1], 3, 3)
+
+
+def matrix_to_quat(m: torch.Tensor) -> torch.Tensor:
+    """Unit quaternion (sign chosen with ``w >= 0``) of the rotation matrix ``m [..., 3, 3]``.
+
+    Builds the four candidate solutions, each divided by one of ``4w, 4x, 4y, 4z``, and keeps
+    the one with the largest divisor, so no branch divides by a small number.
+    """
+    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    # 4·(w², x², y², z²) from the diagonal.
+    squares4 = torch.stack(
+        [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22],
+        dim=-1,
+    )
+    two_abs = squares4.clamp_min(_SMALL).sqrt()  # 2·|component|
+    sym = [m21 - m12, m02 - m20, m10 - m01, m10 + m01, m02 + m20, m21 + m12]
+    d_wx, d_wy, d_wz, s_xy, s_xz, s_yz = sym
+    # Row k holds 4·c_k·(w, x, y, z) for the candidate whose k-th component is the divisor.
+    numerators = torch.stack(
+        [
+            torch.stack([squares4[..., 0], d_wx, d_wy, d_wz], dim=-1),
+            torch.stack([d_wx, squares4[..., 1], s_xy, s_xz], dim=-1),
+            torch.stack([d_wy, s_xy, squares4[..., 2], s_yz], dim=-1),
+            torch.stack([d_wz, s_xz, s_yz, squares4[..., 3]], dim=-1),
+        ],
+        dim=-2,
+    )
+    candidates = numerators / (2.0 * two_abs.unsqueeze(-1))
+    best = squares4.argmax(dim=-1, keepdim=True)
+    q = candidates.gather(-2, best.unsqueeze(-1).expand(*best.shape[:-1], 1, 4)).squeeze(-2)
+    q = quat_normalize(q)
+    return torch.where(q[..., :1] < 0, -q, q)
+
+
+def matrix_to_rot6d(m: torch.Tensor) -> torch.Tensor:
+    """The 6-D representation: the first two columns of ``m``, concatenated ``[c0, c1]``."""
+    return torch.cat([m[..., :, 0], m[..., :, 1]], dim=-1)
+
+
+def rot6d_to_matrix(x: torch.Tensor) -> torch.Tensor:
+    """Rotation matrix from any (non-degenerate) 6-D vector, by Gram–Schmidt.
+
+    The network output need not be orthonormal: the first column is normalised, the second is
+    made orthogonal to it and normalised, the third is their cross product.
+    """
+    a, b = x[..., :3], x[..., 3:]
+    c0 = a / _safe_norm(a).unsqueeze(-1)
+    b = b - (c0 * b).sum(-1, keepdim=True) * c0
+    c1 = b / _safe_norm(b).unsqueeze(-1)
+    c2 = torch.linalg.cross(c0, c1, dim=-1)
+    return torch.stack([c0, c1, c2], dim=-1)
+
+
+def quat_to_rot6d(q: torch.Tensor) -> torch.Tensor:
+    """6-D representation ``[..., 6]`` of the quaternion ``q`` (sign-invariant, continuous)."""
+    return matrix_to_rot6d(quat_to_matrix(q))
+
+
+def rot6d_to_quat(x: torch.Tensor) -> torch.Tensor:
+    """Unit quaternion (``w >= 0``) of a 6-D representation."""
+    return matrix_to_quat(rot6d_to_matrix(x))
