@@ -1,0 +1,142 @@
+"""The teacher skill: proprioception history + commanded axis + privileged info → action, z.
+
+Keys (batch ``[B]``; ``N`` = ``history_steps``, default 3):
+
+* in: ``("history", "joint_pos")`` [B, N, 16], ``("history", "joint_target")`` [B, N, 16]
+  (longer/shorter histories are cut/padded, see ``history.last_steps``), ``"rot_axis"``
+  [B, 3], ``"priv_info"`` [B, priv_dim].
+* out: ``("skill", "action")`` [B, 16] (deterministic action, unbounded; the env clamps),
+  ``("skill", "z")`` [B, 8] (extrinsics latent in [-1, 1]).
+
+Joint positions are expected scaled to [-1, 1] by the joint limits and normalised by running
+statistics (env transforms such as ``VecNormV2``), as in HORA. Use
+``skill_ppo.make_skill_ppo_actor`` to train it with PPO and ``make_teacher_critic`` for the
+value.
+
+Example:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> cfg = TeacherConfig()
+    >>> td = TensorDict({("history", "joint_pos"): torch.zeros(2, 3, 16),
+    ...     ("history", "joint_target"): torch.zeros(2, 3, 16), "rot_axis": torch.zeros(2, 3),
+    ...     "priv_info": torch.zeros(2, cfg.priv_dim)}, [2])
+    >>> make_teacher_skill(cfg)(td)["skill", "z"].shape
+    torch.Size([2, 8])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import ValueOperator
+
+from dexhier.modules import keys
+from dexhier.modules.history import flat_last_steps
+from dexhier.modules.networks import build_mlp, check_activation, check_widths
+
+
+@dataclass
+class TeacherConfig:
+    """Teacher skill sizes (HORA's defaults).
+
+    Args:
+        num_joints: joints of the hand (16 for Allegro).
+        history_steps: proprioception steps fed to the policy (3).
+        priv_dim: width of ``priv_info`` (default 9: scale, mass, friction, centre of mass 3,
+            position 3); set it to whatever the env emits.
+        latent_dim: width of the extrinsics latent z (8).
+        extrinsics_hidden: hidden widths of the privileged-info MLP (then ``latent_dim``, tanh).
+        actor_hidden: hidden widths of the actor (and critic) MLP.
+        activation: hidden activation name.
+    """
+
+    num_joints: int = 16
+    history_steps: int = 3
+    priv_dim: int = 9
+    latent_dim: int = 8
+    extrinsics_hidden: tuple[int, ...] = (256, 128)
+    actor_hidden: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+
+    def __post_init__(self):
+        for name in ("num_joints", "history_steps", "priv_dim", "latent_dim"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"TeacherConfig.{name} must be >= 1, got {getattr(self, name)}")
+        check_widths(self.extrinsics_hidden, field="TeacherConfig.extrinsics_hidden")
+        check_widths(self.actor_hidden, field="TeacherConfig.actor_hidden")
+        check_activation(self.activation, field="TeacherConfig.activation")
+
+    @property
+    def proprio_dim(self) -> int:
+        return 2 * self.num_joints * self.history_steps
+
+    @property
+    def policy_in_dim(self) -> int:
+        """Actor input width: proprioception history + axis (3) + z."""
+        return self.proprio_dim + 3 + self.latent_dim
+
+
+class TeacherSkillNet(nn.Module):
+    """Tensor-level teacher network; ``forward`` returns ``(action [B,16], z [B,8])``.
+
+    Args:
+        config: a :class:`TeacherConfig`.
+    """
+
+    def __init__(self, config: TeacherConfig):
+        super().__init__()
+        self.config = config
+        self.extrinsics = build_mlp(
+            config.priv_dim, config.extrinsics_hidden, config.latent_dim,
+            activation=config.activation, final_activation="tanh",
+        )  # fmt: skip
+        self.actor = build_mlp(
+            config.policy_in_dim, config.actor_hidden, config.num_joints, activation=config.activation
+        )
+
+    def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
+        steps = self.config.history_steps
+        proprio = torch.cat(
+            [flat_last_steps(joint_pos_hist, steps), flat_last_steps(joint_target_hist, steps)], -1
+        )
+        z = self.extrinsics(priv_info)
+        return self.actor(torch.cat([proprio, rot_axis, z], dim=-1)), z
+
+
+TEACHER_IN_KEYS = [
+    keys.history_key(keys.JOINT_POS),
+    keys.history_key(keys.JOINT_TARGET),
+    keys.ROT_AXIS,
+    keys.PRIV_INFO,
+]
+
+
+def make_teacher_skill(config: TeacherConfig | None = None) -> TensorDictModule:
+    """Deterministic teacher skill module (see the module docstring for keys and shapes)."""
+    return TensorDictModule(
+        TeacherSkillNet(config or TeacherConfig()),
+        in_keys=list(TEACHER_IN_KEYS),
+        out_keys=[keys.SKILL_ACTION, keys.SKILL_Z],
+    )
+
+
+class _TeacherValueNet(nn.Module):
+    # The critic sees the raw privileged info (asymmetric actor-critic) rather than z.
+    def __init__(self, config: TeacherConfig):
+        super().__init__()
+        self.config = config
+        in_dim = config.proprio_dim + 3 + config.priv_dim
+        self.mlp = build_mlp(in_dim, config.actor_hidden, 1, activation=config.activation)
+
+    def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
+        steps = self.config.history_steps
+        proprio = [flat_last_steps(joint_pos_hist, steps), flat_last_steps(joint_target_hist, steps)]
+        return self.mlp(torch.cat([*proprio, rot_axis, priv_info], dim=-1))
+
+
+def make_teacher_critic(config: TeacherConfig | None = None) -> ValueOperator:
+    """Value network on the teacher's inputs; writes ``"state_value"`` [B, 1]."""
+    return ValueOperator(_TeacherValueNet(config or TeacherConfig()), in_keys=list(TEACHER_IN_KEYS))
