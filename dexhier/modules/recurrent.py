@@ -1,0 +1,70 @@
+"""Rolling windows kept in the TensorDict, the way TorchRL's recurrent modules keep state.
+
+A module that needs the history of something it computes itself (the depth embedding, its own
+pose estimates, the planner's past actions) cannot get it from an env ``CatFrames``. Instead it
+reads the window up to ``t-1`` at the root key and writes the window up to ``t`` under
+``("next", key)``; ``env.step`` keeps that entry and ``step_mdp`` moves it to the root for the
+next step, as with ``LSTMModule``. Add :func:`make_window_primer` to the env so the key exists
+(zeros) after a reset, and TorchRL's ``InitTracker`` so ``"is_init"`` marks fresh episodes:
+where it is set the stale window is replaced by copies of a reset value.
+
+Example:
+    >>> import torch
+    >>> window = torch.zeros(2, 3, 4)
+    >>> push_window(window, torch.ones(2, 4))[:, -1].sum().item()
+    8.0
+    >>> fresh = torch.tensor([[True], [False]])
+    >>> reset_window(window, torch.ones(2, 4), fresh)[:, 0].sum(-1).tolist()
+    [4.0, 0.0]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import TensorDictPrimer
+
+IS_INIT = "is_init"
+
+
+def next_key(key: NestedKey) -> tuple[str, ...]:
+    """``("next", *key)``."""
+    return ("next", key) if isinstance(key, str) else ("next", *key)
+
+
+def push_window(window: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
+    """Drop the oldest frame of ``window [B, T, *F]`` and append ``frame [B, *F]``."""
+    return torch.cat([window[:, 1:], frame.unsqueeze(1)], dim=1)
+
+
+def reset_window(window: torch.Tensor, value: torch.Tensor, is_init: torch.Tensor | None) -> torch.Tensor:
+    """Where ``is_init [B, 1]`` is true, fill the whole window with ``value [B, *F]``."""
+    if is_init is None:
+        return window
+    mask = is_init.reshape(-1, *([1] * (window.ndim - 1)))
+    return torch.where(mask, value.unsqueeze(1).expand_as(window), window)
+
+
+def read_window(
+    tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor, steps: int
+) -> torch.Tensor:
+    """The window at ``key`` ``[B, steps, *F]``, robust to a missing key or a fresh episode.
+
+    A missing key (first call without a primer) gives ``reset_value`` repeated; rows flagged by
+    ``"is_init"`` are reset the same way.
+    """
+    window = tensordict.get(key, None)
+    if window is None:
+        return reset_value.unsqueeze(1).expand(-1, steps, *reset_value.shape[1:]).clone()
+    window = window.to(reset_value.dtype)
+    return reset_window(window, reset_value, tensordict.get(IS_INIT, None))
+
+
+def make_window_primer(shapes: Mapping[NestedKey, Sequence[int]]) -> TensorDictPrimer:
+    """A ``TensorDictPrimer`` that zero-initialises each window key with its per-world shape."""
+    spec = Composite({key: Unbounded(shape=tuple(shape)) for key, shape in shapes.items()})
+    return TensorDictPrimer(spec, expand_specs=True)

@@ -1,0 +1,147 @@
+"""Warp device functions: quaternions, screen bounds of spheres, ray-primitive intersection.
+
+All rays start at the camera origin (camera frame) with direction d = (x, y, -1), so the ray
+parameter t of a hit *is* its planar depth.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+# Occluder primitive codes (our own; see occluders.py for the MuJoCo mapping).
+PRIM_BOX = 0
+PRIM_CAPSULE = 1
+PRIM_SPHERE = 2
+
+NO_HIT = 1.0e10
+
+
+@wp.func
+def quat_wxyz_to_mat(q: wp.vec4) -> wp.mat33:
+    """Rotation matrix of a (w, x, y, z) quaternion (normalised here)."""
+    qn = wp.normalize(q)
+    w = qn[0]
+    x = qn[1]
+    y = qn[2]
+    z = qn[3]
+    return wp.mat33(
+        1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y),
+    )  # fmt: skip
+
+
+@wp.func
+def _ratio_bounds(a: float, r: float, z: float) -> wp.vec2:
+    """Conservative [lo, hi] of a'/z' over the sphere |(a', z') - (a, z)| <= r, z - r > 0."""
+    lo = (a - r) / (z - r)
+    if a - r > 0.0:
+        lo = (a - r) / (z + r)
+    hi = (a + r) / (z + r)
+    if a + r > 0.0:
+        hi = (a + r) / (z - r)
+    return wp.vec2(lo, hi)
+
+
+@wp.func
+def sphere_pixel_rect(c: wp.vec3, r: float, intr: wp.vec4, width: int, height: int) -> wp.vec4i:
+    """Inclusive pixel rectangle (i0, j0, i1, j1) whose centres may see a camera-frame sphere.
+
+    Returns an empty rectangle (i0 > i1) when the sphere is outside the image. A sphere that
+    reaches behind the near plane at depth ``r`` gets the full image (conservative).
+    """
+    z = -c[2]
+    if z - r <= 1.0e-6:
+        return wp.vec4i(0, 0, width - 1, height - 1)
+    bx = _ratio_bounds(c[0], r, z)
+    by = _ratio_bounds(c[1], r, z)
+    u_lo = intr[0] * bx[0] + intr[2]
+    u_hi = intr[0] * bx[1] + intr[2]
+    v_lo = intr[3] - intr[1] * by[1]
+    v_hi = intr[3] - intr[1] * by[0]
+    i0 = wp.max(int(wp.ceil(u_lo - 0.5)), 0)
+    i1 = wp.min(int(wp.floor(u_hi - 0.5)), width - 1)
+    j0 = wp.max(int(wp.ceil(v_lo - 0.5)), 0)
+    j1 = wp.min(int(wp.floor(v_hi - 0.5)), height - 1)
+    return wp.vec4i(i0, j0, i1, j1)
+
+
+@wp.func
+def pixel_ray(i: int, j: int, intr: wp.vec4) -> wp.vec3:
+    """Camera-frame direction through the centre of pixel (i, j), scaled so -z = 1."""
+    return wp.vec3(
+        (float(i) + 0.5 - intr[2]) / intr[0], -(float(j) + 0.5 - intr[3]) / intr[1], -1.0
+    )
+
+
+@wp.func
+def ray_box(o: wp.vec3, d: wp.vec3, half: wp.vec3) -> float:
+    """Entry parameter of ray o + t d into an axis-aligned box; 0 if o is inside, NO_HIT if none."""
+    tmin = float(-NO_HIT)
+    tmax = float(NO_HIT)
+    for k in range(3):
+        if wp.abs(d[k]) < 1.0e-12:
+            if wp.abs(o[k]) > half[k]:
+                return NO_HIT
+        else:
+            inv = 1.0 / d[k]
+            t1 = (-half[k] - o[k]) * inv
+            t2 = (half[k] - o[k]) * inv
+            tmin = wp.max(tmin, wp.min(t1, t2))
+            tmax = wp.min(tmax, wp.max(t1, t2))
+    if tmax < wp.max(tmin, 0.0):
+        return NO_HIT
+    return wp.max(tmin, 0.0)
+
+
+@wp.func
+def _ray_sphere(o: wp.vec3, d: wp.vec3, s: wp.vec3, r: float) -> float:
+    oc = o - s
+    a = wp.dot(d, d)
+    b = wp.dot(oc, d)
+    c = wp.dot(oc, oc) - r * r
+    if c <= 0.0:
+        return 0.0
+    disc = b * b - a * c
+    if disc < 0.0 or b > 0.0:
+        return NO_HIT
+    return (-b - wp.sqrt(disc)) / a
+
+
+@wp.func
+def ray_capsule(o: wp.vec3, d: wp.vec3, r: float, h: float) -> float:
+    """Entry parameter into a capsule along local z (radius r, half-length h); 0 if inside."""
+    t = wp.min(_ray_sphere(o, d, wp.vec3(0.0, 0.0, h), r), _ray_sphere(o, d, wp.vec3(0.0, 0.0, -h), r))
+    a = d[0] * d[0] + d[1] * d[1]
+    b = o[0] * d[0] + o[1] * d[1]
+    c = o[0] * o[0] + o[1] * o[1] - r * r
+    if c <= 0.0 and wp.abs(o[2]) <= h:
+        return 0.0
+    if a > 1.0e-12:
+        disc = b * b - a * c
+        if disc >= 0.0:
+            tc = (-b - wp.sqrt(disc)) / a
+            zc = o[2] + tc * d[2]
+            if tc >= 0.0 and wp.abs(zc) <= h:
+                t = wp.min(t, tc)
+    return t
+
+
+@wp.func
+def ray_primitive(prim: int, o: wp.vec3, d: wp.vec3, size: wp.vec3) -> float:
+    """Entry parameter of a ray into an occluder primitive given in its local frame."""
+    if prim == PRIM_BOX:
+        return ray_box(o, d, size)
+    if prim == PRIM_CAPSULE:
+        return ray_capsule(o, d, size[0], size[1])
+    return _ray_sphere(o, d, wp.vec3(0.0, 0.0, 0.0), size[0])
+
+
+@wp.func
+def bounding_radius(prim: int, size: wp.vec3) -> float:
+    """Radius of a sphere about the primitive's centre that contains it."""
+    if prim == PRIM_BOX:
+        return wp.length(size)
+    if prim == PRIM_CAPSULE:
+        return size[0] + size[1]
+    return size[0]

@@ -1,0 +1,178 @@
+"""Warp kernels of the pseudo-z-buffer depth renderer.
+
+One frame is four launches, all on preallocated arrays (CUDA-graph capturable):
+
+1. ``world_prep`` (N threads): object pose in the camera frame, variant index as int32.
+2. ``occluder_prep`` (N x G threads): each hand primitive in the camera frame, the ray origin in
+   its local frame, its screen rectangle and its nearest depth.
+3. ``splat_objects`` (N x P threads): every front-facing object surfel is intersected with the
+   pixel rays in its screen rectangle; hits go into an int32 z-buffer by ``atomic_min`` of the
+   depth quantised to ``quantum`` metres.
+4. ``resolve`` (N x H*W threads): reads the z-buffer, restores it to empty (so no separate clear
+   pass is needed after the one at construction), and writes the object's depth unless one of
+   the hand primitives is hit first along the pixel ray, else 0.
+
+Hand occlusion is analytic (ray-primitive per pixel) and done *only at object pixels* in the
+resolve: the hand does not need to be drawn at all, only tested where it can hide the object.
+That is exact (no sampling holes or dilation) and cheaper than splatting hand samples, which
+would need many thousands of samples per world to cover a palm and 16 links without holes,
+plus an atomic per covered pixel; here the cost is (object pixels) x (primitives whose screen
+rectangle contains the pixel and that start in front of the object), a few per pixel.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import warp as wp
+
+from dexhier.render.geometry import (
+    NO_HIT,
+    bounding_radius,
+    pixel_ray,
+    quat_wxyz_to_mat,
+    ray_primitive,
+    sphere_pixel_rect,
+)
+
+ZBUF_EMPTY = 2147483647  # int32 max: no surface at this pixel
+
+
+@wp.kernel(enable_backward=False)
+def world_prep(
+    cam_pos: wp.array[wp.vec3],
+    cam_rot: wp.array[wp.mat33],
+    obj_pos: wp.array[wp.vec3],
+    obj_quat: wp.array[wp.vec4],
+    variant: wp.array[Any],
+    num_variants: int,
+    # out
+    obj_rot_cam: wp.array[wp.mat33],
+    obj_pos_cam: wp.array[wp.vec3],
+    variant_out: wp.array[wp.int32],
+):
+    w = wp.tid()
+    rc_t = wp.transpose(cam_rot[w])
+    obj_rot_cam[w] = rc_t @ quat_wxyz_to_mat(obj_quat[w])
+    obj_pos_cam[w] = rc_t @ (obj_pos[w] - cam_pos[w])
+    v = int(variant[w])
+    if v < 0 or v >= num_variants:
+        v = -1  # out of range: draws nothing (checked on the host in debug mode)
+    variant_out[w] = wp.int32(v)
+
+
+@wp.kernel(enable_backward=False)
+def occluder_prep(
+    geom_xpos: wp.array2d[wp.vec3],
+    geom_xmat: wp.array2d[wp.mat33],
+    occ_geom: wp.array[wp.int32],
+    occ_prim: wp.array[wp.int32],
+    occ_size: wp.array[wp.vec3],
+    cam_pos: wp.array[wp.vec3],
+    cam_rot: wp.array[wp.mat33],
+    intrinsics: wp.array[wp.vec4],
+    width: int,
+    height: int,
+    # out
+    occ_rot: wp.array2d[wp.mat33],
+    occ_origin: wp.array2d[wp.vec3],
+    occ_rect: wp.array2d[wp.vec4i],
+    occ_zmin: wp.array2d[float],
+):
+    w, g = wp.tid()
+    gid = occ_geom[g]
+    xmat_t = wp.transpose(geom_xmat[w, gid])
+    rc = cam_rot[w]
+    # local-from-camera rotation and the camera origin in the geom's local frame
+    occ_rot[w, g] = xmat_t @ rc
+    occ_origin[w, g] = xmat_t @ (cam_pos[w] - geom_xpos[w, gid])
+    center = wp.transpose(rc) @ (geom_xpos[w, gid] - cam_pos[w])
+    radius = bounding_radius(occ_prim[g], occ_size[g])
+    occ_rect[w, g] = sphere_pixel_rect(center, radius, intrinsics[w], width, height)
+    occ_zmin[w, g] = -center[2] - radius
+
+
+@wp.kernel(enable_backward=False)
+def splat_objects(
+    points: wp.array2d[wp.vec3],
+    normals: wp.array2d[wp.vec3],
+    counts: wp.array[wp.int32],
+    radius: wp.array[float],
+    variant: wp.array[wp.int32],
+    obj_rot_cam: wp.array[wp.mat33],
+    obj_pos_cam: wp.array[wp.vec3],
+    intrinsics: wp.array[wp.vec4],
+    width: int,
+    height: int,
+    znear: float,
+    inv_quantum: float,
+    # in/out
+    zbuf: wp.array2d[wp.int32],
+):
+    w, p = wp.tid()
+    v = variant[w]
+    if v < 0:
+        return
+    if p >= counts[v]:
+        return
+    rot = obj_rot_cam[w]
+    c = rot @ points[v, p] + obj_pos_cam[w]
+    n = rot @ normals[v, p]
+    ndc = wp.dot(n, c)
+    if ndc >= 0.0:
+        return  # back-facing surfel (the camera sits at the origin)
+    r = radius[v]
+    if -c[2] - r <= znear:
+        return
+    intr = intrinsics[w]
+    rect = sphere_pixel_rect(c, r, intr, width, height)
+    r2 = r * r
+    for j in range(rect[1], rect[3] + 1):
+        for i in range(rect[0], rect[2] + 1):
+            d = pixel_ray(i, j, intr)
+            den = wp.dot(n, d)
+            if den < 0.0:
+                t = ndc / den
+                q = t * d - c
+                if wp.dot(q, q) <= r2:
+                    wp.atomic_min(zbuf, w, j * width + i, wp.int32(t * inv_quantum))
+
+
+@wp.kernel(enable_backward=False)
+def resolve(
+    occ_prim: wp.array[wp.int32],
+    occ_size: wp.array[wp.vec3],
+    occ_rot: wp.array2d[wp.mat33],
+    occ_origin: wp.array2d[wp.vec3],
+    occ_rect: wp.array2d[wp.vec4i],
+    occ_zmin: wp.array2d[float],
+    intrinsics: wp.array[wp.vec4],
+    width: int,
+    quantum: float,
+    # in/out
+    zbuf: wp.array2d[wp.int32],
+    depth: wp.array2d[float],
+):
+    w, pix = wp.tid()
+    key = zbuf[w, pix]
+    if key == ZBUF_EMPTY:
+        depth[w, pix] = 0.0
+        return
+    zbuf[w, pix] = ZBUF_EMPTY
+    z = (float(key) + 0.5) * quantum
+    i = pix % width
+    j = pix / width
+    d = wp.vec3(0.0)
+    have_ray = False
+    for g in range(occ_prim.shape[0]):
+        rect = occ_rect[w, g]
+        if i >= rect[0] and i <= rect[2] and j >= rect[1] and j <= rect[3]:
+            if occ_zmin[w, g] < z:
+                if not have_ray:
+                    d = pixel_ray(i, j, intrinsics[w])
+                    have_ray = True
+                t = ray_primitive(occ_prim[g], occ_origin[w, g], occ_rot[w, g] @ d, occ_size[g])
+                if t < z and t < NO_HIT:
+                    depth[w, pix] = 0.0
+                    return
+    depth[w, pix] = z
