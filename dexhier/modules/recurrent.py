@@ -59,12 +59,39 @@ def read_window(
     """
     window = tensordict.get(key, None)
     if window is None:
-        return reset_value.unsqueeze(1).expand(-1, steps, *reset_value.shape[1:]).clone()
+        window = reset_value.unsqueeze(1).expand(-1, steps, *reset_value.shape[1:]).clone()
+        tensordict.set(key, window)
+        return window
     window = window.to(reset_value.dtype)
-    return reset_window(window, reset_value, tensordict.get(IS_INIT, None))
+    window = reset_window(window, reset_value, tensordict.get(IS_INIT, None))
+    # Store what was used, so a loss re-evaluating the module on collected data sees it.
+    tensordict.set(key, window)
+    return window
 
 
-def make_window_primer(shapes: Mapping[NestedKey, Sequence[int]]) -> TensorDictPrimer:
+def make_window_primer(
+    shapes: Mapping[NestedKey, Sequence[int]], *, dtypes: Mapping[NestedKey, torch.dtype] | None = None
+) -> TensorDictPrimer:
     """A ``TensorDictPrimer`` that zero-initialises each window key with its per-world shape."""
-    spec = Composite({key: Unbounded(shape=tuple(shape)) for key, shape in shapes.items()})
+    dtypes = dtypes or {}
+    spec = Composite(
+        {
+            key: Unbounded(shape=tuple(shape), dtype=dtypes.get(key, torch.float32))
+            for key, shape in shapes.items()
+        }
+    )
     return TensorDictPrimer(spec, expand_specs=True)
+
+
+def read_state(tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor) -> torch.Tensor:
+    """A single-step state ``[B, *F]`` at ``key``; missing or ``"is_init"`` → ``reset_value``."""
+    state = tensordict.get(key, None)
+    if state is None:
+        state = reset_value
+    else:
+        is_init = tensordict.get(IS_INIT, None)
+        if is_init is not None:
+            mask = is_init.reshape(-1, *([1] * (state.ndim - 1)))
+            state = torch.where(mask, reset_value, state.to(reset_value.dtype))
+    tensordict.set(key, state)
+    return state

@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torch import nn
 from torchrl.envs.transforms import TensorDictPrimer
 
 from dexhier.modules import keys
