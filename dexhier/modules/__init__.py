@@ -1,1 +1,53 @@
-"""dexhier.modules."""
+"""dexhier.modules: TensorDictModules of the hierarchy (skill, planner, estimator, baselines).
+
+Key names and shapes follow DESIGN.md (see ``keys``); every public class documents its
+``in_keys``/``out_keys``. Composite planner actors need
+``tensordict.nn.set_composite_lp_aggregate(False).set()``; ``make_planner_actor`` calls it.
+"""
+
+from dexhier.modules import keys, rotations
+from dexhier.modules.axes import NUM_PLAN_AXES, PLAN_AXIS_NAMES, STOP_INDEX, axis_index_to_vector
+from dexhier.modules.baselines import (
+    FromScratchConfig,
+    FromScratchNet,
+    HeuristicPlanner,
+    make_from_scratch_actor,
+)
+from dexhier.modules.deploy import DeployablePolicy, export_policy
+from dexhier.modules.depth_encoder import (
+    DepthEncoder,
+    DepthEncoderConfig,
+    make_depth_embedding_module,
+)
+from dexhier.modules.estimator import EstimatorConfig, StateEstimator
+from dexhier.modules.gaussian import IndependentNormal, LearnedScale
+from dexhier.modules.hierarchical import HierarchicalPolicy, combine_actions
+from dexhier.modules.networks import build_mlp
+from dexhier.modules.planner import (
+    PlannerNet,
+    PlannerStateSource,
+    make_planner_actor,
+    make_planner_critic,
+)
+from dexhier.modules.planner_inputs import PLANNER_INPUT_SETS, PlannerConfig, PlannerFeatures
+from dexhier.modules.skill_ppo import make_skill_ppo_actor
+from dexhier.modules.skill_student import StudentConfig, StudentSkill, history_bytes
+from dexhier.modules.skill_teacher import (
+    TeacherConfig,
+    TeacherSkillNet,
+    make_teacher_critic,
+    make_teacher_skill,
+)
+from dexhier.modules.transformer import SequenceEncoder
+
+__all__ = [
+    "NUM_PLAN_AXES", "PLANNER_INPUT_SETS", "PLAN_AXIS_NAMES", "STOP_INDEX",
+    "DeployablePolicy", "DepthEncoder", "DepthEncoderConfig", "EstimatorConfig",
+    "FromScratchConfig", "FromScratchNet", "HeuristicPlanner", "HierarchicalPolicy",
+    "IndependentNormal", "LearnedScale", "PlannerConfig", "PlannerFeatures", "PlannerNet",
+    "PlannerStateSource", "SequenceEncoder", "StateEstimator", "StudentConfig", "StudentSkill",
+    "TeacherConfig", "TeacherSkillNet", "axis_index_to_vector", "build_mlp", "combine_actions",
+    "export_policy", "history_bytes", "keys", "make_depth_embedding_module",
+    "make_from_scratch_actor", "make_planner_actor", "make_planner_critic", "make_skill_ppo_actor",
+    "make_teacher_critic", "make_teacher_skill", "rotations",
+]  # fmt: skip

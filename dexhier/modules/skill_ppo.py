@@ -1,4 +1,4 @@
-"""Turn a deterministic skill module into a Gaussian PPO actor over the flat ``"action"``.
+"""Turn a deterministic module (a skill, the baseline) into a Gaussian PPO actor over the flat ``"action"``.
 
 The skill writes its mean to ``("skill", "action")``; a learned, state-independent std is
 written to ``("skill", "scale")`` and the actor samples ``"action"`` [B, 16] with
@@ -19,6 +19,7 @@ Example:
 from __future__ import annotations
 
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from tensordict.utils import NestedKey
 from torchrl.modules import ProbabilisticActor
 
 from dexhier.modules import keys
@@ -26,7 +27,12 @@ from dexhier.modules.gaussian import IndependentNormal, LearnedScale
 
 
 def make_skill_ppo_actor(
-    skill: TensorDictModuleBase, *, action_dim: int = 16, init_std: float = 1.0
+    skill: TensorDictModuleBase,
+    *,
+    action_dim: int = 16,
+    init_std: float = 1.0,
+    loc_key: NestedKey = keys.SKILL_ACTION,
+    scale_key: NestedKey = keys.SKILL_SCALE,
 ) -> ProbabilisticActor:
     """Wrap ``skill`` (writes ``("skill", "action")``) as a stochastic actor on ``"action"``.
 
@@ -34,15 +40,17 @@ def make_skill_ppo_actor(
         skill: a module writing ``("skill", "action")`` [B, action_dim].
         action_dim: width of the action.
         init_std: initial exploration standard deviation.
+        loc_key, scale_key: where the mean is read and the std written (the baseline uses its
+            own namespace).
     """
     scale = TensorDictModule(
         LearnedScale(action_dim, init_std=init_std),
-        in_keys=[keys.SKILL_ACTION],
-        out_keys=[keys.SKILL_SCALE],
+        in_keys=[loc_key],
+        out_keys=[scale_key],
     )
     return ProbabilisticActor(
         TensorDictSequential(skill, scale),
-        in_keys={"loc": keys.SKILL_ACTION, "scale": keys.SKILL_SCALE},
+        in_keys={"loc": loc_key, "scale": scale_key},
         out_keys=[keys.ACTION],
         distribution_class=IndependentNormal,
         return_log_prob=True,

@@ -1,0 +1,74 @@
+"""Deployment: a deterministic, tensor-in/tensor-out hierarchy for ``torch.export`` at 20 Hz.
+
+:class:`DeployablePolicy` wraps a :class:`~dexhier.modules.hierarchical.HierarchicalPolicy`:
+``forward(*inputs)`` takes one tensor per key of ``input_keys`` (in that order), runs the
+hierarchy with the planner's mode (argmax axis, mean residual) and returns one tensor per key
+of ``output_keys``: ``"action"`` [B, 16], ``("plan", "axis")`` [B], then the recurrent windows
+for the next step (``("next", ...)`` keys), which the 20 Hz control loop feeds back as the
+corresponding inputs.
+
+Example:
+    >>> import torch
+    >>> from dexhier.modules.hierarchical import HierarchicalPolicy
+    >>> from dexhier.modules.planner import make_planner_actor
+    >>> from dexhier.modules.planner_inputs import PlannerConfig
+    >>> from dexhier.modules.skill_teacher import make_teacher_skill
+    >>> cfg = PlannerConfig(inputs="quat_diff")
+    >>> deploy = DeployablePolicy(HierarchicalPolicy(make_planner_actor(cfg), make_teacher_skill(), config=cfg))
+    >>> deploy.input_keys[:2]
+    [('history', 'object_pos_obs'), ('history', 'object_quat_obs')]
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+from torch import nn
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from dexhier.modules import keys
+from dexhier.modules.hierarchical import HierarchicalPolicy
+
+# Keys the hierarchy computes itself; never deployment inputs.
+_INTERNAL_KEYS = {keys.ROT_AXIS, keys.PLAN_OBS, "params"}
+
+
+class DeployablePolicy(nn.Module):
+    """Tensor-level, deterministic hierarchy (see the module docstring).
+
+    Args:
+        policy: the trained :class:`HierarchicalPolicy` (shared, not copied).
+    """
+
+    def __init__(self, policy: HierarchicalPolicy):
+        super().__init__()
+        self.policy = policy.eval()
+        self.input_keys = self._leaf_inputs(policy)
+        self.output_keys = [keys.ACTION, keys.PLAN_AXIS] + [k for k in policy.out_keys if k[0] == "next"]
+
+    @staticmethod
+    def _leaf_inputs(policy: HierarchicalPolicy) -> list:
+        produced = {keys.history_key(k) for k in (keys.PLANNER_OBJECT_POS, keys.PLANNER_OBJECT_QUAT)}
+        produced |= set(policy.estimator.out_keys) if policy.estimator is not None else set()
+        inputs = [k for k in policy.in_keys if k not in _INTERNAL_KEYS and k not in produced]
+        # The recurrent windows are inputs too (fed back from the previous step's outputs).
+        state = [k[1:] if len(k) > 2 else k[1] for k in policy.out_keys if k[0] == "next"]
+        if policy.estimator is not None:
+            state += [k[1:] if len(k) > 2 else k[1] for k in policy.estimator.out_keys if k[0] == "next"]
+        return list(dict.fromkeys(inputs + [k for k in state if k not in inputs]))
+
+    def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        td = TensorDict(dict(zip(self.input_keys, inputs, strict=True)), batch_size=inputs[0].shape[:1])
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            out = self.policy(td)
+        return tuple(out.get(k) for k in self.output_keys)
+
+
+def export_policy(policy: HierarchicalPolicy, example: TensorDict) -> torch.export.ExportedProgram:
+    """``torch.export`` the deterministic hierarchy on the example inputs in ``example``."""
+    deploy = DeployablePolicy(policy)
+    args = tuple(example.get(k) for k in deploy.input_keys)
+    return torch.export.export(deploy, args, strict=False)
+
+
+__all__ = ["DeployablePolicy", "export_policy"]
