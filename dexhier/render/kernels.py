@@ -36,6 +36,7 @@ from dexhier.render.geometry import (
 )
 
 ZBUF_EMPTY = 2147483647  # int32 max: no surface at this pixel
+MAX_CAP_RADIUS = 0.25  # flatter surfels are drawn as planar disks (float32 precision)
 
 
 @wp.kernel(enable_backward=False)
@@ -96,6 +97,9 @@ def occluder_prep(
 def splat_objects(
     points: wp.array2d[wp.vec3],
     normals: wp.array2d[wp.vec3],
+    clip0: wp.array2d[wp.vec4],
+    clip1: wp.array2d[wp.vec4],
+    curvature: wp.array2d[float],
     counts: wp.array[wp.int32],
     radius: wp.array[float],
     variant: wp.array[wp.int32],
@@ -124,17 +128,36 @@ def splat_objects(
     r = radius[v]
     if -c[2] - r <= znear:
         return
+    c0 = clip0[v, p]
+    c1 = clip1[v, p]
+    m0 = rot @ wp.vec3(c0[0], c0[1], c0[2])
+    m1 = rot @ wp.vec3(c1[0], c1[1], c1[2])
     intr = intrinsics[w]
     rect = sphere_pixel_rect(c, r, intr, width, height)
     r2 = r * r
+    # bent surfel: a cap of the sphere (centre s, radius rad) tangent at c, when curved enough
+    rad = 0.0
+    k = curvature[v, p]
+    if k * MAX_CAP_RADIUS > 1.0:
+        rad = 1.0 / k
+    s = c - rad * n
+    ss = wp.dot(s, s) - rad * rad
     for j in range(rect[1], rect[3] + 1):
         for i in range(rect[0], rect[2] + 1):
             d = pixel_ray(i, j, intr)
             den = wp.dot(n, d)
-            if den < 0.0:
+            t = float(NO_HIT)
+            if rad > 0.0:
+                a = wp.dot(d, d)
+                b = wp.dot(s, d)
+                disc = b * b - a * ss
+                if disc >= 0.0:
+                    t = (b - wp.sqrt(disc)) / a
+            elif den < 0.0:
                 t = ndc / den
+            if t < NO_HIT:
                 q = t * d - c
-                if wp.dot(q, q) <= r2:
+                if wp.dot(q, q) <= r2 and wp.dot(q, m0) <= c0[3] and wp.dot(q, m1) <= c1[3]:
                     wp.atomic_min(zbuf, w, j * width + i, wp.int32(t * inv_quantum))
 
 
@@ -162,15 +185,11 @@ def resolve(
     z = (float(key) + 0.5) * quantum
     i = pix % width
     j = pix / width
-    d = wp.vec3(0.0)
-    have_ray = False
+    d = pixel_ray(i, j, intrinsics[w])
     for g in range(occ_prim.shape[0]):
         rect = occ_rect[w, g]
         if i >= rect[0] and i <= rect[2] and j >= rect[1] and j <= rect[3]:
             if occ_zmin[w, g] < z:
-                if not have_ray:
-                    d = pixel_ray(i, j, intrinsics[w])
-                    have_ray = True
                 t = ray_primitive(occ_prim[g], occ_origin[w, g], occ_rot[w, g] @ d, occ_size[g])
                 if t < z and t < NO_HIT:
                     depth[w, pix] = 0.0

@@ -16,7 +16,7 @@ import warp as wp
 from dexhier.render import kernels as K
 from dexhier.render.camera import CameraConfig, PinholeCamera
 from dexhier.render.occluders import OccluderSet, occluders_from_mujoco
-from dexhier.render.sampling import SurfaceSamples, pack_variants
+from dexhier.render.sampling import MAX_SPLAT_SCALE, SurfaceSamples, pack_variants
 from dexhier.render.wparrays import as_warp, warp_device
 
 __all__ = ["DepthRendererConfig", "DepthRenderer"]
@@ -36,13 +36,16 @@ class DepthRendererConfig:
     """
 
     camera: CameraConfig = field(default_factory=CameraConfig)
-    splat_scale: float = 1.1
+    splat_scale: float = 1.5
     quantum: float = 1.0e-5
     max_depth: float = 10.0
 
     def __post_init__(self) -> None:
-        if not (0.5 <= self.splat_scale <= 4.0):
-            raise ValueError(f"splat_scale must be in [0.5, 4], got {self.splat_scale}")
+        if not (0.5 <= self.splat_scale <= MAX_SPLAT_SCALE):
+            raise ValueError(
+                f"splat_scale must be in [0.5, {MAX_SPLAT_SCALE}] (the sampler's clip lines reach "
+                f"that far), got {self.splat_scale}"
+            )
         if self.quantum <= 0.0:
             raise ValueError(f"quantum must be > 0 metres, got {self.quantum}")
         if self.max_depth / self.quantum >= 2.0**31 - 2:
@@ -103,12 +106,15 @@ class DepthRenderer:
         self.wp_device = warp_device(self.device)
         self.height, self.width = h, w = config.camera.height, config.camera.width
         self.occluders = occluders
-        points, normals, counts, spacing = pack_variants(list(samples))
+        points, normals, counts, spacing, clips, curv = pack_variants(list(samples))
         self.num_variants = points.shape[0]
         self.num_points = points.shape[1]
         dev = self.wp_device
         self._points = wp.array(points, dtype=wp.vec3, device=dev)
         self._normals = wp.array(normals, dtype=wp.vec3, device=dev)
+        self._clip0 = wp.array(np.ascontiguousarray(clips[:, :, 0]), dtype=wp.vec4, device=dev)
+        self._clip1 = wp.array(np.ascontiguousarray(clips[:, :, 1]), dtype=wp.vec4, device=dev)
+        self._curv = wp.array(curv, dtype=wp.float32, device=dev)
         self._counts = wp.array(counts, dtype=wp.int32, device=dev)
         self._radius = wp.array(spacing * config.splat_scale, dtype=wp.float32, device=dev)
 
@@ -184,7 +190,8 @@ class DepthRenderer:
             )  # fmt: skip
         wp.launch(
             K.splat_objects, dim=(n, self.num_points), device=dev,
-            inputs=[self._points, self._normals, self._counts, self._radius, self._variant,
+            inputs=[self._points, self._normals, self._clip0, self._clip1, self._curv,
+                    self._counts, self._radius, self._variant,
                     self._obj_rot, self._obj_pos, self._intr, self.width, self.height,
                     self.config.camera.znear, 1.0 / self.config.quantum],
             outputs=[self._zbuf],

@@ -12,6 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from dexhier.render.clipping import NO_CLIP, sharp_edge_clips
+from dexhier.render.curvature import convex_curvature
+
 __all__ = ["SurfaceSamples", "sample_surface_points", "pack_variants"]
 
 
@@ -24,6 +27,10 @@ class SurfaceSamples:
         normals: float32 [P, 3] unit outward surface normals at the samples.
         spacing: covering radius of the samples: (approximately) every point of the surface
             lies within ``spacing`` of some sample. The renderer sizes each disk from it.
+        clips: float32 [P, 2, 4] clip lines (m.xyz, delta) of each disk at sharp edges (see
+            ``clipping.py``); None means no clipping (fine for smooth objects).
+        curvature: float32 [P] convex curvature (1/m) the disk is bent to (see
+            ``curvature.py``); None means flat disks.
 
     Example:
         >>> import trimesh
@@ -35,8 +42,14 @@ class SurfaceSamples:
     points: np.ndarray
     normals: np.ndarray
     spacing: float
+    clips: np.ndarray | None = None
+    curvature: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.clips is not None and self.clips.shape != (self.points.shape[0], 2, 4):
+            raise ValueError(f"clips must be [P, 2, 4], got {self.clips.shape}")
+        if self.curvature is not None and self.curvature.shape != (self.points.shape[0],):
+            raise ValueError(f"curvature must be [P], got {self.curvature.shape}")
         if self.points.ndim != 2 or self.points.shape[1] != 3:
             raise ValueError(f"points must be [P, 3], got {self.points.shape}")
         if self.normals.shape != self.points.shape:
@@ -47,8 +60,17 @@ class SurfaceSamples:
             raise ValueError(f"spacing must be a positive finite distance, got {self.spacing}")
 
 
+MAX_SPLAT_SCALE = 2.0  # clip lines are computed for disks up to this multiple of spacing
+
+
 def sample_surface_points(
-    mesh: trimesh.Trimesh, n: int, *, oversample: int = 8, seed: int = 0
+    mesh: trimesh.Trimesh,
+    n: int,
+    *,
+    oversample: int = 8,
+    seed: int = 0,
+    clip_sharp_edges: bool = True,
+    bend_to_curvature: bool = True,
 ) -> SurfaceSamples:
     """Sample ``n`` evenly spread points with normals on a mesh surface.
 
@@ -62,6 +84,10 @@ def sample_surface_points(
         n: number of samples to keep (the renderer is designed for 1-2k per object).
         oversample: candidates drawn per kept sample (>= 2).
         seed: seed of the candidate draw; the result is deterministic for a fixed seed.
+        clip_sharp_edges: compute clip lines at edges sharper than 25 degrees (box edges,
+            cylinder rims) so the disks do not spill over them.
+        bend_to_curvature: estimate each sample's convex curvature so its disk is drawn as a
+            spherical cap that stays on curved surfaces.
 
     Returns:
         A :class:`SurfaceSamples` with ``points``/``normals`` float32 [n, 3].
@@ -82,16 +108,20 @@ def sample_surface_points(
         keep[k] = int(np.argmax(dist))
         np.minimum(dist, np.linalg.norm(cand - cand[keep[k]], axis=1), out=dist)
     spacing = float(dist.max())
+    points = cand[keep].astype(np.float32)
+    normals = normals[keep].astype(np.float32)
+    clips = None
+    if clip_sharp_edges:
+        clips = sharp_edge_clips(mesh, points, normals, MAX_SPLAT_SCALE * spacing)
+    curvature = convex_curvature(points, normals, spacing) if bend_to_curvature else None
     return SurfaceSamples(
-        points=cand[keep].astype(np.float32),
-        normals=normals[keep].astype(np.float32),
-        spacing=spacing,
+        points=points, normals=normals, spacing=spacing, clips=clips, curvature=curvature
     )
 
 
 def pack_variants(
     samples: list[SurfaceSamples],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, ...]:
     """Pad per-variant samples to a common count for the renderer.
 
     Args:
@@ -99,8 +129,9 @@ def pack_variants(
 
     Returns:
         ``points`` float32 [V, P, 3], ``normals`` float32 [V, P, 3], ``counts`` int32 [V]
-        (valid samples per variant, the rest is zero padding) and ``spacing`` float32 [V],
-        with P the largest count.
+        (valid samples per variant, the rest is zero padding), ``spacing`` float32 [V] and
+        ``clips`` float32 [V, P, 2, 4] (no-clip rows where a variant has none) and
+        ``curvature`` float32 [V, P] (0 = flat), with P the largest count.
     """
     if len(samples) == 0:
         raise ValueError("need at least one object variant")
@@ -110,10 +141,16 @@ def pack_variants(
     normals = np.zeros((v, p_max, 3), dtype=np.float32)
     counts = np.zeros(v, dtype=np.int32)
     spacing = np.zeros(v, dtype=np.float32)
+    clips = np.tile(NO_CLIP, (v, p_max, 2, 1))
+    curvature = np.zeros((v, p_max), dtype=np.float32)
     for i, s in enumerate(samples):
         c = s.points.shape[0]
         points[i, :c] = s.points
         normals[i, :c] = s.normals
         counts[i] = c
         spacing[i] = s.spacing
-    return points, normals, counts, spacing
+        if s.clips is not None:
+            clips[i, :c] = s.clips
+        if s.curvature is not None:
+            curvature[i, :c] = s.curvature
+    return points, normals, counts, spacing, clips, curvature

@@ -1,0 +1,119 @@
+"""Small MuJoCo scenes for the renderer's tests and benchmark (not the real Allegro hand).
+
+``toy_hand_scene`` builds a palm-up "hand": a palm box at (0, 0, 0.5) and four fingers of
+hinged box links with capsule tips curling over a free mesh object, plus a camera at the
+nominal pose of a :class:`CameraConfig`. Swap in the real hand scene by building an
+equivalent :class:`Scene` (model, object body, object geoms, occluder geoms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import torch
+import trimesh
+
+from dexhier.render.camera import CameraConfig, look_at_rotation
+
+__all__ = ["Scene", "toy_hand_scene", "finger_joint_ranges"]
+
+HAND_BASE = (0.0, 0.0, 0.5)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A MuJoCo model with one object body and its occluder geoms.
+
+    Args:
+        model: the compiled MjModel (it has one camera, "depth", at the nominal pose).
+        object_body: body id of the object (its pose is what the renderer gets).
+        object_geoms: geom ids of the object's visible surface.
+        occluder_geoms: geom ids of the hand (boxes/capsules).
+    """
+
+    model: mujoco.MjModel
+    object_body: int
+    object_geoms: tuple[int, ...]
+    occluder_geoms: tuple[int, ...]
+
+
+def _mat_to_quat(mat: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(mat, np.float64).reshape(-1))
+    return q
+
+
+def add_camera(body, config: CameraConfig) -> None:
+    """Add camera "depth" at the config's nominal pose with the mid-range FOV."""
+    pos = torch.tensor(config.position, dtype=torch.float64)
+    rot = look_at_rotation(
+        pos, torch.tensor(config.lookat, dtype=torch.float64), torch.tensor(config.up, dtype=torch.float64)
+    ).numpy()
+    hfov = 0.5 * (config.hfov_deg[0] + config.hfov_deg[1])
+    fovy = 2.0 * math.degrees(
+        math.atan(math.tan(math.radians(hfov) * 0.5) * config.height / config.width)
+    )
+    body.add_camera(name="depth", pos=list(config.position), quat=_mat_to_quat(rot), fovy=fovy)
+
+
+def toy_hand_scene(
+    object_mesh: trimesh.Trimesh,
+    *,
+    camera: CameraConfig | None = None,
+    object_pos: tuple[float, float, float] = (0.0, 0.0, 0.6),
+) -> Scene:
+    """Palm box + 4 fingers (3 hinged box links and a capsule tip each) around a mesh object.
+
+    Joint ``qpos`` layout: object free joint (7), then 3 curl hinges per finger (12).
+    """
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    spec.add_mesh(
+        name="object",
+        uservert=np.asarray(object_mesh.vertices, np.float32).reshape(-1).tolist(),
+        userface=np.asarray(object_mesh.faces, np.int32).reshape(-1).tolist(),
+    )
+    world = spec.worldbody
+    add_camera(world, camera or CameraConfig())
+    obj = world.add_body(name="object", pos=list(object_pos))
+    obj.add_freejoint(name="object_free")
+    obj.add_geom(name="object", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object")
+    hand = world.add_body(name="hand", pos=list(HAND_BASE))
+    hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.045, 0.055, 0.01])
+    half_link = 0.012
+    for f, ang in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
+        ca, sa = math.cos(ang), math.sin(ang)
+        # finger frame: z up, local x points to the hand centre; curl about local y
+        frame_rot = np.array([[-ca, sa, 0.0], [-sa, -ca, 0.0], [0.0, 0.0, 1.0]])
+        body = hand.add_body(
+            name=f"f{f}_0", pos=[0.055 * ca, 0.055 * sa, 0.01], quat=_mat_to_quat(frame_rot)
+        )
+        for k in range(3):
+            body.add_joint(name=f"f{f}_j{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
+                           range=[-0.2, 1.2])  # fmt: skip
+            body.add_geom(name=f"f{f}_l{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                          size=[0.0098, 0.012, half_link], pos=[0, 0, half_link])  # fmt: skip
+            body = body.add_body(name=f"f{f}_{k + 1}", pos=[0, 0, 2 * half_link])
+        body.add_geom(name=f"f{f}_tip", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.011, 0.008, 0],
+                      pos=[0, 0, 0.008])  # fmt: skip
+    model = spec.compile()
+    occ = [
+        g for g in range(model.ngeom)
+        if model.geom_type[g] in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE)
+    ]  # fmt: skip
+    gobj = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object")
+    return Scene(
+        model=model,
+        object_body=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object"),
+        object_geoms=(gobj,),
+        occluder_geoms=tuple(occ),
+    )
+
+
+def finger_joint_ranges(model: mujoco.MjModel) -> np.ndarray:
+    """[nhinge, 2] ranges of the hinge joints, in qpos order after the free joint."""
+    hinge = model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+    return np.asarray(model.jnt_range[hinge], np.float64)
