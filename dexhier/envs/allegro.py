@@ -159,6 +159,7 @@ def _add_chain(parent, finger: str, first_joint: int, pos, quat, offsets, axes, 
 def add_allegro_hand(spec: mujoco.MjSpec, cfg: HandConfig | None = None) -> None:
     """Adds the palm-up Allegro hand, its 16 position actuators and exclusions to ``spec``."""
     cfg = cfg or HandConfig()
+    spec.compiler.degree = False  # every angle here is in radians
     palm = spec.worldbody.add_body(name="palm", pos=list(cfg.base_pos), quat=list(PALM_UP_QUAT))
     palm.gravcomp = 1.0
     palm.add_geom(

@@ -16,10 +16,12 @@ Example:
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+import trimesh
 
 from dexhier.envs.allegro import HandConfig, add_allegro_hand, fingertip_site_names
 from dexhier.envs.objects import ALL_OBJECTS, TRAIN_OBJECTS, ObjectAsset, make_object
@@ -146,14 +148,15 @@ def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]
     return spec
 
 
-def _variants(cfg: SceneConfig) -> list[Variant]:
-    rng = np.random.default_rng(cfg.seed)
+def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]:
     out = []
     for name in cfg.objects:
-        recipe_scales = make_object(name).scales
-        for i, s in enumerate(recipe_scales):
+        # Seeded per object, so a variant's scale does not depend on which objects are loaded
+        # with it (one grasp cache serves every subset).
+        rng = np.random.default_rng([cfg.seed, zlib.crc32(name.encode())])
+        for i, s in enumerate(assets[name].scales):
             jitter = rng.uniform(-cfg.scale_jitter, cfg.scale_jitter) if cfg.scale_jitter else 0.0
-            out.append(Variant(name, float(s + jitter), f"{name}_s{i}", make_object(name).soft))
+            out.append(Variant(name, float(s + jitter), f"{name}_s{i}", assets[name].soft))
     return out
 
 
@@ -161,12 +164,10 @@ def build_scene(cfg: SceneConfig | None = None) -> Scene:
     """Builds the scene for ``cfg`` (one compile per variant to read its model rows)."""
     cfg = cfg or SceneConfig()
     assets = {name: make_object(name) for name in cfg.objects}
-    variants = _variants(cfg)
+    variants = _variants(cfg, assets)
     meshes = {}
     for v in variants:
         _, hull = assets[v.object_name].scaled(v.scale)
-        import trimesh  # local: only needed to triangulate the hull
-
         h = trimesh.convex.convex_hull(hull)
         meshes[v.mesh_name] = (np.asarray(h.vertices), np.asarray(h.faces))
     spec = _make_spec(cfg, meshes)

@@ -25,6 +25,10 @@ from dexhier.modules.rotations import quat_rotate
 
 log = logging.getLogger(__name__)
 
+# Capacity overflows and broken collision buffers make the state wrong; solver iteration limits
+# only make it less converged (they are common in hard contacts and are not faults).
+FAULT_OVERFLOWS = int(mjw.OverflowType.ALL & ~(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS))
+
 DATA_VIEWS = ("qpos", "qvel", "qacc", "ctrl", "act", "qacc_warmstart", "qfrc_applied",
               "xfrc_applied", "actuator_force", "xpos", "xquat", "site_xpos", "geom_xpos",
               "geom_xmat", "time", "overflow", "nacon")
@@ -108,6 +112,7 @@ class BatchedSim:
         with wp.ScopedDevice(self.wp_device):
             self.m = mjw.put_model(mjm, batch_sizes={f: n for f in BATCHED_MODEL_FIELDS})
             self.d = mjw.put_data(mjm, mjd, nworld=n, nconmax=config.nconmax, njmax=config.njmax)
+        self.m.opt.warn_overflow = FAULT_OVERFLOWS  # no device printf for solver iteration limits
         self.data = WarpViews(self.d, DATA_VIEWS)
         self.model = WarpViews(self.m, BATCHED_MODEL_FIELDS)
         if variant_ids is None:
@@ -158,13 +163,15 @@ class BatchedSim:
             view.copy_(torch.where(sel, value, view))
 
     # -- stepping ---------------------------------------------------------------------------
-    def physics_step(self) -> None:
-        """``substeps`` MuJoCo Warp steps (no graph; ``capture`` wraps callers of this)."""
+    def physics_step(self, after_substep: Callable[[], None] | None = None) -> None:
+        """``substeps`` MuJoCo Warp steps, calling ``after_substep`` after each (metrics)."""
         with wp.ScopedDevice(self.wp_device):
             for _ in range(self.config.substeps):
                 mjw.step(self.m, self.d)
+                if after_substep is not None:
+                    after_substep()
 
-    def capture(self, fn: Callable[[], None]) -> Callable[[], None]:
+    def capture(self, fn: Callable[[], None], generators: tuple[torch.Generator, ...] = ()) -> Callable[[], None]:
         """Returns a callable that runs ``fn`` (torch + Warp work) as one CUDA graph.
 
         ``fn`` is run once eagerly first (compiles kernels, warms allocators). Every tensor
@@ -176,6 +183,8 @@ class BatchedSim:
         fn()  # warm-up: Warp module loads and torch allocations happen outside the capture
         torch.cuda.synchronize(self.torch_device)
         graph = torch.cuda.CUDAGraph()
+        for gen in generators:  # each replay then advances the generator instead of reusing draws
+            graph.register_generator_state(gen)
         stream = torch.cuda.Stream(self.torch_device)
         wp_stream = wp.stream_from_torch(stream)
         with torch.cuda.graph(graph, stream=stream, capture_error_mode="thread_local"):
@@ -211,7 +220,7 @@ class BatchedSim:
         """``[num_worlds]`` bool: an overflow flag is set or the state is not finite."""
         d = self.data
         finite = torch.isfinite(d.qpos).all(-1) & torch.isfinite(d.qvel).all(-1)
-        return (d.overflow != 0) | ~finite
+        return ((d.overflow & FAULT_OVERFLOWS) != 0) | ~finite
 
     # -- convenience views --------------------------------------------------------------------
     def object_pose(self) -> tuple[torch.Tensor, torch.Tensor]:

@@ -1,0 +1,226 @@
+"""``InHandEnv``: the TorchRL environment shared by the rotation and reorientation tasks.
+
+The env is already batched (``batch_size=[num_worlds]``): one MuJoCo Warp simulation steps
+every world. A control step (targets from the action, pushes, 6 physics substeps with metrics,
+faults, task reward, observations) and a masked reset (randomization, grasp draw, task reset,
+observations) are each one function over preallocated buffers, captured as a CUDA graph on
+CUDA and run eagerly on the CPU. ``_step``/``_reset`` only copy TensorDict entries in and out.
+
+Subclasses implement the task: ``_task_specs``, ``_task_reset(mask)``, ``_task_step()`` (writes
+``self._reward`` and ``self._success``) and ``_task_obs()`` (extra observation entries).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from dexhier.envs.allegro import JOINT_RANGES, NUM_JOINTS
+from dexhier.envs.config import CANONICAL_POSE, InHandConfig
+from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler
+from dexhier.envs.metrics import METRIC_NAMES, SubstepMetrics
+from dexhier.envs.randomization import DomainRandomizer
+from dexhier.envs.scene import build_scene
+from dexhier.envs.sim import BatchedSim, SimConfig
+from dexhier.modules.rotations import axis_angle_to_quat, quat_multiply
+
+PRIV_DIM = 9  # object position (3), scale, mass, friction, centre-of-mass offset (3)
+
+
+class InHandEnv(EnvBase):
+    """Base class of the in-hand tasks; see ``RotationEnv`` and ``ReorientEnv``.
+
+    Observation keys (batch ``[N]``): ``joint_pos`` (16, noisy measurement), ``joint_target``
+    (16, PD targets in force), ``object_pos`` (3), ``object_quat`` (4, wxyz, ground truth),
+    ``object_pos_obs`` / ``object_quat_obs`` (noisy), ``priv_info`` (9), ``success`` (1),
+    ``("info", name)`` per reward term and metric (1 each) and ``("info", "sim_faults")``.
+    Action: ``action`` (16) in [-1, 1]; targets += action * action_scale, clamped to limits.
+    """
+
+    _reward_terms: tuple[str, ...] = ()
+
+    def __init__(self, config: InHandConfig) -> None:
+        super().__init__(device=torch.device(config.device), batch_size=torch.Size([config.num_worlds]))
+        self.config = cfg = config
+        self.scene = build_scene(cfg.scene)
+        self.sim = BatchedSim(self.scene, SimConfig(
+            num_worlds=cfg.num_worlds, device=cfg.device, nconmax=cfg.nconmax, njmax=cfg.njmax,
+            use_graph=cfg.use_graph))
+        n, dev = cfg.num_worlds, self.device
+        self.control_dt = cfg.scene.timestep * self.sim.config.substeps
+        self._gen = torch.Generator(device=dev)
+        self._gen.manual_seed(cfg.seed)
+        self.randomizer = DomainRandomizer(self.sim, cfg.randomization, control_dt=self.control_dt)
+        self.metrics = SubstepMetrics(self.sim, control_dt=self.control_dt)
+        self.grasps = self._make_grasp_sampler()
+        self.joint_lo = torch.as_tensor(JOINT_RANGES[:, 0], dtype=torch.float32, device=dev)
+        self.joint_hi = torch.as_tensor(JOINT_RANGES[:, 1], dtype=torch.float32, device=dev)
+        scales = torch.as_tensor(self.scene.variant_scales(), dtype=torch.float32, device=dev)
+        self.world_scale = scales[self.sim.variant_ids]
+        self.hand_centre = torch.tensor([-0.01, 0.0, 0.58], device=dev)
+        # Static buffers the captured graphs read and write (never rebound).
+        z = lambda *s, **k: torch.zeros(n, *s, device=dev, **k)  # noqa: E731
+        self._action, self._target, self._init_qpos = z(NUM_JOINTS), z(NUM_JOINTS), z(self.scene.mjm.nq)
+        self._reset_mask = torch.ones(n, dtype=torch.bool, device=dev)
+        self._steps = z(dtype=torch.long)
+        self._reward, self._success = z(), z(dtype=torch.bool)
+        self._terminated, self._truncated, self._faults = (z(dtype=torch.bool) for _ in range(3))
+        self._terms = z(len(self._reward_terms))
+        self._obs = {k: z(w) for k, w in (("joint_pos", 16), ("object_pos_obs", 3), ("object_quat_obs", 4))}
+        self.fault_count = torch.zeros((), dtype=torch.long, device=dev)
+        self._make_spec()
+        self._run_reset = self.sim.capture(self._reset_masked, (self._gen,))
+        self._run_step = self.sim.capture(self._control_step, (self._gen,))
+        if self.sim.config.graph:  # the warm-ups stepped the worlds: start them clean
+            self._reset_mask.fill_(True)
+            self._run_reset()
+
+    # -- construction ---------------------------------------------------------------------------
+    def _make_grasp_sampler(self) -> GraspSampler | None:
+        path = self.config.grasp_cache
+        if path is None:
+            return None
+        return GraspSampler(GraspCache.load(DEFAULT_CACHE if path == "default" else path),
+                            self.scene, self.device)
+
+    def _make_spec(self) -> None:
+        n = self.batch_size
+        vec = lambda w: Unbounded(shape=(*n, w), device=self.device)  # noqa: E731
+        info = {k: vec(1) for k in (*self._reward_terms, *METRIC_NAMES)}
+        info["sim_faults"] = Unbounded(shape=(*n, 1), dtype=torch.long, device=self.device)
+        obs = {
+            "joint_pos": vec(16), "joint_target": vec(16), "object_pos": vec(3), "object_quat": vec(4),
+            "object_pos_obs": vec(3), "object_quat_obs": vec(4), "priv_info": vec(PRIV_DIM),
+            "success": Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device),
+            "info": Composite(info, shape=n, device=self.device),
+        }
+        obs.update(self._task_specs())
+        self.observation_spec = Composite(obs, shape=n, device=self.device)
+        self.action_spec = Bounded(-1.0, 1.0, shape=(*n, 16), device=self.device)
+        self.reward_spec = Unbounded(shape=(*n, 1), device=self.device)
+        flag = lambda: Categorical(2, shape=(*n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=n, device=self.device)
+
+    # -- the two captured functions ---------------------------------------------------------------
+    def _reset_masked(self) -> None:
+        mask = self._reset_mask
+        self.randomizer.randomize(mask, self._gen)
+        qpos, target = self._initial_state()
+        self.sim.reset_worlds(mask, qpos, target)
+        mk = mask[:, None]
+        self._target.copy_(torch.where(mk, target, self._target))
+        self._init_qpos.copy_(torch.where(mk, qpos, self._init_qpos))
+        self._steps.masked_fill_(mask, 0)
+        for buf in (self._reward, self._success, self._terminated, self._truncated, self._faults):
+            buf.masked_fill_(mask, 0)
+        self._terms.masked_fill_(mk, 0.0)
+        self.metrics.values.masked_fill_(mk, 0.0)
+        self._task_reset(mask)
+        self._observe()
+
+    def _initial_state(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-world reset qpos ``[N, nq]`` and PD targets ``[N, 16]``."""
+        n, dev = self.config.num_worlds, self.device
+        qpos = self.sim.qpos0.expand(n, -1).clone()
+        a = self.scene.object_qpos
+        if self.grasps is None:
+            pose = torch.tensor(CANONICAL_POSE, device=dev)
+            qpos[:, :16] = pose
+            qpos[:, a:a + 3] = self.hand_centre + torch.tensor([0.0, 0.0, 0.03], device=dev)
+            qpos[:, a + 3:a + 7] = torch.tensor([1.0, 0.0, 0.0, 0.0], device=dev)
+        else:
+            g = self.grasps.sample(self.sim.variant_ids, self._gen)
+            qpos[:, :16] = g[:, :16]
+            qpos[:, a:a + 7] = g[:, 16:]
+        return qpos, qpos[:, :16].clone()
+
+    def _control_step(self) -> None:
+        cfg, sim = self.config, self.sim
+        self._target.copy_(torch.clamp(self._target + self._action.clamp(-1, 1) * cfg.action_scale,
+                                       self.joint_lo, self.joint_hi))
+        sim.data.ctrl.copy_(self._target)
+        self.randomizer.push(self._gen)
+        self.metrics.begin()
+        sim.physics_step(self.metrics.accumulate)
+        self.metrics.finish()
+        self._steps.add_(1)
+        faults = sim.faults()
+        self._faults.copy_(faults)
+        self.fault_count.add_(faults.sum())
+        # Never continue on a broken state: put faulted worlds back to their episode start.
+        sim.reset_worlds(faults, self._init_qpos, self._init_qpos[:, :16])
+        pos, _ = sim.object_pose()
+        off = (pos[:, :2] - self.hand_centre[:2]).norm(dim=-1)
+        dropped = (pos[:, 2] < cfg.drop_height) | (off > cfg.drop_radius)
+        self._terminated.copy_(dropped & ~faults)
+        self._truncated.copy_((self._steps >= cfg.episode_length) | faults)
+        self._task_step()  # after the drop check: a task may add terminations of its own
+        self._reward.masked_fill_(faults, 0.0)
+        self._terms.masked_fill_(faults[:, None], 0.0)
+        self._observe()
+
+    def _observe(self) -> None:
+        cfg, sim = self.config, self.sim
+        q = sim.data.qpos[:, :16]
+        self._obs["joint_pos"].copy_(q + cfg.joint_noise * torch.randn(q.shape, generator=self._gen, device=self.device))
+        pos, quat = sim.object_pose()
+        self._obs["object_pos_obs"].copy_(pos + cfg.object_pos_noise * torch.randn(pos.shape, generator=self._gen, device=self.device))
+        rotvec = cfg.object_rot_noise * torch.randn(pos.shape, generator=self._gen, device=self.device)
+        self._obs["object_quat_obs"].copy_(quat_multiply(axis_angle_to_quat(rotvec), quat))
+
+    # -- TorchRL interface ----------------------------------------------------------------------------
+    def _output(self) -> TensorDict:
+        n, sim = self.batch_size, self.sim
+        pos, quat = sim.object_pose()
+        priv = torch.cat([pos, self.world_scale[:, None], self.randomizer.priv], dim=-1)
+        info = {k: self._terms[:, i:i + 1] for i, k in enumerate(self._reward_terms)}
+        info.update({k: v[:, None] for k, v in self.metrics.as_dict().items()})
+        info["sim_faults"] = self._faults[:, None].long()
+        out = {
+            "joint_pos": self._obs["joint_pos"], "joint_target": self._target, "object_pos": pos,
+            "object_quat": quat, "object_pos_obs": self._obs["object_pos_obs"],
+            "object_quat_obs": self._obs["object_quat_obs"], "priv_info": priv,
+            "success": self._success[:, None], "info": info,
+            "reward": self._reward[:, None],
+            "terminated": self._terminated[:, None], "truncated": self._truncated[:, None],
+            "done": (self._terminated | self._truncated)[:, None],
+        }
+        out.update(self._task_obs())
+        # Clone: the buffers are overwritten by the next step, the collector keeps these.
+        return TensorDict(out, batch_size=n, device=self.device).clone()
+
+    def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        if tensordict is not None and "_reset" in tensordict.keys():
+            self._reset_mask.copy_(tensordict.get("_reset").reshape(self.batch_size))
+        else:
+            self._reset_mask.fill_(True)
+        self._apply_reset_options(tensordict)
+        self._run_reset()
+        return self._output().exclude("reward")
+
+    def _apply_reset_options(self, tensordict: TensorDict | None) -> None:
+        """Hook for tasks that take caller-set reset inputs (e.g. the commanded axis)."""
+
+    def _step(self, tensordict: TensorDict) -> TensorDict:
+        self._action.copy_(tensordict.get("action"))
+        self._run_step()
+        return self._output()
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._gen.manual_seed(int(seed) if seed is not None else 0)
+
+    # -- task hooks -----------------------------------------------------------------------------------
+    def _task_specs(self) -> dict:
+        return {}
+
+    def _task_reset(self, mask: torch.Tensor) -> None:
+        pass
+
+    def _task_step(self) -> None:
+        raise NotImplementedError
+
+    def _task_obs(self) -> dict[str, torch.Tensor]:
+        return {}
+

@@ -1,0 +1,66 @@
+"""Configuration shared by the in-hand TorchRL environments."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from dexhier.envs.randomization import RandomizationConfig
+from dexhier.envs.scene import SceneConfig
+
+# The canonical grasp: fingers half closed, thumb opposed (sim = hardware joint order).
+CANONICAL_POSE = (0.0, 0.6, 0.6, 0.6) * 3 + (1.2, 0.3, 0.4, 0.6)
+
+
+@dataclass(frozen=True)
+class InHandConfig:
+    """Everything an in-hand env needs besides its task.
+
+    Args:
+        num_worlds: parallel worlds (the env's batch size).
+        device: "cpu" or "cuda[:k]".
+        scene: objects, solver, hand parameters.
+        randomization: physics randomization and pushes (re-drawn per world at each reset).
+        grasp_cache: path of a grasp cache (``.npz``), "default" for the shipped caches, or
+            None to start every episode from ``CANONICAL_POSE`` with the object dropped in
+            (used to generate grasps).
+        episode_length: control steps before truncation (400 = 20 s at 20 Hz).
+        action_scale: targets move by ``action * action_scale`` per step (HORA: 1/24).
+        joint_noise: σ of the Gaussian noise on observed joint positions (rad).
+        object_pos_noise / object_rot_noise: σ of the noise on ``object_pos_obs`` (m) and on
+            ``object_quat_obs`` (rad, a random rotation vector per step).
+        drop_height: the object counts as dropped below this world height (m).
+        drop_radius: ... or farther than this from the hand centre in the horizontal plane (m).
+        nconmax / njmax: MuJoCo Warp contact and constraint capacity per world.
+        use_graph: capture reset and step as CUDA graphs (default: on CUDA).
+        seed: seed of the env's generator (grasps, randomization, noise, tasks).
+    """
+
+    num_worlds: int = 16
+    device: str = "cpu"
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    grasp_cache: str | None = "default"
+    episode_length: int = 400
+    action_scale: float = 1.0 / 24.0
+    joint_noise: float = 0.02
+    object_pos_noise: float = 0.0
+    object_rot_noise: float = 0.0
+    drop_height: float = 0.52
+    drop_radius: float = 0.12
+    nconmax: int = 40
+    njmax: int = 192
+    use_graph: bool | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.num_worlds < 1:
+            raise ValueError(f"num_worlds must be >= 1, got {self.num_worlds}")
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
+        if self.action_scale <= 0:
+            raise ValueError(f"action_scale must be > 0, got {self.action_scale}")
+        for name in ("joint_noise", "object_pos_noise", "object_rot_noise", "drop_radius"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.drop_height >= self.scene.hand.base_pos[2] + 0.2:
+            raise ValueError(f"drop_height {self.drop_height} is above the hand; every episode would end at once")
