@@ -19,7 +19,9 @@ from __future__ import annotations
 import torch
 
 
-def last_steps(history: torch.Tensor, steps: int, *, feature_ndim: int = 1) -> torch.Tensor:
+def last_steps(
+    history: torch.Tensor, steps: int, *, feature_ndim: int = 1, batch_ndim: int = 1
+) -> torch.Tensor:
     """Return ``[B, steps, *feature]`` from ``[B, T, *feature]`` or ``[B, *feature]``.
 
     Args:
@@ -27,13 +29,14 @@ def last_steps(history: torch.Tensor, steps: int, *, feature_ndim: int = 1) -> t
             frame without a time dimension.
         steps: how many of the most recent frames to keep.
         feature_ndim: number of trailing feature dimensions (0 for integer actions ``[B, T]``).
+        batch_ndim: batch dimensions (1 for ``[B]``, 2 for collected ``[B, T_rollout]`` data);
+            a tensor with fewer than ``batch_ndim + 1 + feature_ndim`` dims is a single frame.
     """
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
-    time_dim = history.ndim - feature_ndim - 1
-    if time_dim < 1:  # no time dimension: one frame
+    if history.ndim < batch_ndim + 1 + feature_ndim:  # no time dimension: one frame
         history = history.unsqueeze(history.ndim - feature_ndim)
-        time_dim = history.ndim - feature_ndim - 1
+    time_dim = history.ndim - feature_ndim - 1
     length = history.shape[time_dim]
     if length >= steps:
         return history.narrow(time_dim, length - steps, steps)

@@ -150,23 +150,24 @@ class PlannerFeatures(TensorDictModuleBase):
         self.out_keys = [keys.PLAN_OBS]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        cfg, k = self.config, self.config.history_steps
-        quat = last_steps(tensordict.get(HIST_STATE_QUAT), cfg.state_steps)  # [B, S, 4]
+        # Works for rollout batches [B] and for collected data [B, T_rollout] in the PPO loss.
+        cfg, k, nb = self.config, self.config.history_steps, tensordict.batch_dims
+        quat = last_steps(tensordict.get(HIST_STATE_QUAT), cfg.state_steps, batch_ndim=nb)
         goal = tensordict.get(keys.GOAL_QUAT)
-        zeta = quat_multiply(goal.unsqueeze(1), quat_conjugate(quat))
-        parts = [quat_to_rot6d(zeta).flatten(1)]
+        zeta = quat_multiply(goal.unsqueeze(-2), quat_conjugate(quat))  # [..., S, 4]
+        parts = [quat_to_rot6d(zeta).flatten(-2)]
         if cfg.uses("position"):
-            pos = last_steps(tensordict.get(HIST_STATE_POS), cfg.state_steps)
-            parts += [torch.cat([pos, quat_to_rot6d(quat)], -1).flatten(1), quat_to_rot6d(goal)]
+            pos = last_steps(tensordict.get(HIST_STATE_POS), cfg.state_steps, batch_ndim=nb)
+            parts += [torch.cat([pos, quat_to_rot6d(quat)], -1).flatten(-2), quat_to_rot6d(goal)]
         if cfg.uses("plan_actions"):
-            axis = last_steps(tensordict.get(HIST_PREV_AXIS), k, feature_ndim=0)
+            axis = last_steps(tensordict.get(HIST_PREV_AXIS), k, feature_ndim=0, batch_ndim=nb)
             prev = [nn.functional.one_hot(axis.long(), NUM_PLAN_AXES).to(quat.dtype)]
             if cfg.use_residual:
-                prev.append(last_steps(tensordict.get(HIST_PREV_RESIDUAL), k))
-            parts.append(torch.cat(prev, -1).flatten(1))
+                prev.append(last_steps(tensordict.get(HIST_PREV_RESIDUAL), k, batch_ndim=nb))
+            parts.append(torch.cat(prev, -1).flatten(-2))
         if cfg.uses("proprioception"):
             for key in (keys.JOINT_POS, keys.JOINT_TARGET):
-                parts.append(last_steps(tensordict.get(keys.history_key(key)), k).flatten(1))
+                parts.append(last_steps(tensordict.get(keys.history_key(key)), k, batch_ndim=nb).flatten(-2))
         if cfg.use_skill_feedback:
             parts.append(tensordict.get(PREV_SKILL_Z))
         tensordict.set(keys.PLAN_OBS, torch.cat(parts, dim=-1))

@@ -1,0 +1,242 @@
+"""Planner, hierarchy, PPO loss, ablation widths, export, estimator and baselines."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from test_modules_helpers import synthetic_obs
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from dexhier.modules import (
+    PLANNER_INPUT_SETS,
+    STOP_INDEX,
+    DeployablePolicy,
+    EstimatorConfig,
+    HeuristicPlanner,
+    HierarchicalPolicy,
+    PlannerConfig,
+    PlannerFeatures,
+    PlannerStateSource,
+    StateEstimator,
+    export_policy,
+    make_from_scratch_actor,
+    make_planner_actor,
+    make_planner_critic,
+    make_teacher_skill,
+)
+from dexhier.modules.rotations import axis_angle_to_quat
+
+SMALL = dict(hidden=(64, 64, 64))
+
+
+def make_policy(cfg=None, **kw):
+    cfg = cfg or PlannerConfig(**SMALL)
+    return HierarchicalPolicy(make_planner_actor(cfg), make_teacher_skill(), config=cfg, **kw), cfg
+
+
+@pytest.mark.parametrize("batch", [1, 64])
+def test_hierarchy_shapes_and_dtypes(batch):
+    policy, _ = make_policy()
+    out = policy(synthetic_obs(batch))
+    assert out["action"].shape == (batch, 16) and out["action"].dtype == torch.float32
+    assert bool((out["action"].abs() <= 1).all())
+    assert out["plan", "axis"].shape == (batch,) and out["plan", "axis"].dtype == torch.int64
+    assert out["plan", "residual"].shape == (batch, 16)
+    assert out["next", "history", "prev_plan", "axis"].shape == (batch, 6)
+    assert torch.equal(out["next", "history", "prev_plan", "axis"][:, -1], out["plan", "axis"])
+    assert torch.equal(out["next", "prev_skill", "z"], out["skill", "z"])
+
+
+def test_hierarchy_deterministic_under_seed():
+    def run():
+        torch.manual_seed(5)
+        policy, _ = make_policy()
+        return policy(synthetic_obs(8))["action"]
+
+    assert torch.equal(run(), run())
+
+
+@pytest.mark.parametrize(
+    ("inputs", "width"),
+    [("quat_diff", 6), ("position", 21), ("history", 96), ("plan_actions", 234), ("proprioception", 426)],
+)
+@pytest.mark.parametrize("feedback", [True, False])
+def test_ablation_input_widths(inputs, width, feedback):
+    cfg = PlannerConfig(inputs=inputs, use_skill_feedback=feedback, **SMALL)
+    expected = width + (8 if feedback else 0)
+    assert cfg.input_dim == expected
+    policy, _ = make_policy(cfg)
+    out = policy(synthetic_obs(3))
+    assert out["plan", "obs"].shape == (3, expected)
+
+
+def test_no_residual_switch_removes_head_and_residual_inputs():
+    cfg = PlannerConfig(use_residual=False, **SMALL)
+    assert cfg.input_dim == 96 + 6 * 7 + 8
+    policy, _ = make_policy(cfg)
+    out = policy(synthetic_obs(4))
+    assert ("plan", "residual") not in out.keys(True)
+    keep = (out["plan", "axis"] != STOP_INDEX).unsqueeze(-1)
+    assert torch.allclose(out["action"], (out["skill", "action"] * keep).clamp(-1, 1))
+    assert set(cfg.entropy_coeffs()) == {("plan", "axis_entropy")}
+
+
+def test_invalid_input_set_is_rejected():
+    with pytest.raises(ValueError, match="choose one of"):
+        PlannerConfig(inputs="everything")
+    assert PLANNER_INPUT_SETS[-1] == "proprioception"
+
+
+def test_planner_features_use_only_recent_steps():
+    cfg = PlannerConfig(inputs="history", use_skill_feedback=False)
+    feats = PlannerFeatures(cfg)
+    td = synthetic_obs(2)
+    PlannerStateSource()(td)
+    td["history", "planner_state", "object_quat"] = torch.cat(
+        [torch.randn(2, 4, 4), td["history", "planner_state", "object_quat"]], dim=1
+    )  # 10 steps; only the last 6 matter
+    a = feats(td.clone())["plan", "obs"]
+    td["history", "planner_state", "object_quat"][:, :4] = 5.0
+    assert torch.allclose(feats(td)["plan", "obs"], a)
+
+
+def test_stop_holds_targets_and_action_is_clamped():
+    policy, _ = make_policy()
+    td = synthetic_obs(16)
+    out = policy(td)
+    stop = out["plan", "axis"] == STOP_INDEX
+    expected = torch.where(stop.unsqueeze(-1), out["plan", "residual"], out["skill", "action"] + out["plan", "residual"])
+    assert torch.allclose(out["action"], expected.clamp(-1, 1))
+
+
+def _rollout(policy, critic, batch=8, steps=4):
+    frames = []
+    for t in range(steps):
+        td = synthetic_obs(batch, seed=t)
+        with torch.no_grad():
+            policy(td)
+        frames.append(td)
+    data = torch.stack(frames, dim=1)  # [B, T]
+    nxt = data.exclude("next").clone()
+    nxt.set("reward", torch.randn(batch, steps, 1))
+    nxt.set("done", torch.zeros(batch, steps, 1, dtype=torch.bool))
+    nxt.set("terminated", torch.zeros(batch, steps, 1, dtype=torch.bool))
+    data.set("next", nxt.update(data.get("next")))
+    GAE(gamma=0.99, lmbda=0.95, value_network=critic)(data)
+    return data
+
+
+def test_ppo_loss_finite_and_gradients_reach_planner_not_skill():
+    policy, cfg = make_policy()
+    critic = make_planner_critic(cfg)
+    data = _rollout(policy, critic)
+    loss = ClipPPOLoss(policy.planner, critic, entropy_coeff=cfg.entropy_coeffs())
+    out = loss(data)
+    heads = out["composite_entropy"]
+    assert set(heads.keys(True, True)) == {("plan", "axis_entropy"), ("plan", "residual_entropy")}
+    total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+    assert torch.isfinite(total)
+    total.backward()
+    planner_grads = [p.grad for p in policy.planner.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in planner_grads)
+    assert any(g.abs().sum() > 0 for g in planner_grads)
+    assert all(p.grad is None and not p.requires_grad for p in policy.skill.parameters())
+
+
+def test_per_head_entropy_weights_are_applied():
+    policy, _ = make_policy()
+    cfg_axis_only = PlannerConfig(axis_entropy_coeff=1.0, residual_entropy_coeff=0.0, **SMALL)
+    critic = make_planner_critic(cfg_axis_only)
+    data = _rollout(policy, critic)
+    out = ClipPPOLoss(policy.planner, critic, entropy_coeff=cfg_axis_only.entropy_coeffs())(data)
+    axis_entropy = out["composite_entropy"]["plan", "axis_entropy"].mean()
+    assert torch.allclose(out["loss_entropy"], -axis_entropy, atol=1e-5)
+    assert 0 < float(axis_entropy) <= math.log(7) + 1e-5
+
+
+def test_skill_stays_eval_and_frozen_after_train():
+    policy, _ = make_policy()
+    policy.train()
+    assert policy.planner.training and not policy.skill.training
+    assert not any(p.requires_grad for p in policy.skill.parameters())
+
+
+def test_export_gives_the_same_action():
+    torch.manual_seed(0)
+    policy, _ = make_policy()
+    td = synthetic_obs(4)
+    td["history", "prev_plan", "axis"] = torch.randint(0, 7, (4, 6))
+    td["history", "prev_plan", "residual"] = torch.randn(4, 6, 16)
+    td["prev_skill", "z"] = torch.randn(4, 8)
+    deploy = DeployablePolicy(policy)
+    args = [td.get(k) for k in deploy.input_keys]
+    program = export_policy(policy, td.clone())
+    exported = program.module()(*args)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        reference = policy(td.clone())
+    assert torch.allclose(exported[0], reference["action"], atol=1e-6)
+    assert torch.equal(exported[1], reference["plan", "axis"])
+    # Different inputs give a different action: the program is not a constant.
+    i = deploy.input_keys.index(("history", "joint_pos"))
+    args[i] = args[i] + 1.0
+    assert not torch.allclose(program.module()(*args)[0], exported[0])
+
+
+@pytest.mark.parametrize("batch", [1, 64])
+def test_estimator_recursion_and_state_source(batch):
+    cfg = EstimatorConfig(d_model=32, num_layers=1, ff_dim=64)
+    est = StateEstimator(cfg)
+    td = synthetic_obs(batch)
+    td["prev_skill", "z"] = torch.zeros(batch, 8)
+    out = est(td)
+    assert out["estimate", "object_pos"].shape == (batch, 3)
+    q = out["estimate", "object_quat"]
+    assert q.shape == (batch, 4) and torch.allclose(q.norm(dim=-1), torch.ones(batch), atol=1e-5)
+    # Freshly initialised head holds the previous estimate (= the noisy observation at start).
+    assert torch.allclose(out["estimate", "object_pos"], td["object_pos_obs"], atol=1e-6)
+    # Recursion: the next step reads the written state and its last input pose is ŝ_t.
+    nxt = synthetic_obs(batch, seed=1)
+    nxt["prev_skill", "z"] = torch.zeros(batch, 8)
+    nxt.update(out["next"])
+    with torch.no_grad():
+        est.head.bias.add_(0.01)
+    out2 = est(nxt)
+    assert torch.allclose(out2["estimate", "features"][:, -1, 48:51], out["estimate", "object_pos"])
+    assert out2["history", "estimate", "object_pos"].shape == (batch, 6, 3)
+    src = PlannerStateSource(source="estimate")
+    assert torch.equal(src(out2)["history", "planner_state", "object_pos"], out2["history", "estimate", "object_pos"])
+    src.use("noisy")
+    assert torch.equal(src(out2)["history", "planner_state", "object_pos"], out2["history", "object_pos_obs"])
+    with pytest.raises(ValueError, match="choose one of"):
+        src.use("ground_truth")
+
+
+def test_hierarchy_with_estimator_runs():
+    cfg = PlannerConfig(**SMALL)
+    est = StateEstimator(EstimatorConfig(d_model=32, num_layers=1, ff_dim=64))
+    policy = HierarchicalPolicy(
+        make_planner_actor(cfg), make_teacher_skill(), config=cfg,
+        state_source=PlannerStateSource(source="estimate"), estimator=est,
+    )  # fmt: skip
+    out = policy(synthetic_obs(5))
+    assert out["action"].shape == (5, 16) and ("next", "estimate", "features") in out.keys(True)
+
+
+def test_heuristic_planner_picks_reducing_axis_and_stops():
+    angles = torch.tensor([[0.5, 0, 0], [0, -0.5, 0], [0, 0, 0.5], [0, 0, 0.01]])
+    goal = axis_angle_to_quat(angles)
+    td = TensorDict({"object_quat_obs": torch.tensor([1.0, 0, 0, 0]).expand(4, 4), "goal_quat": goal}, [4])
+    out = HeuristicPlanner(success_threshold=0.05)(td)
+    assert out["plan", "axis"].tolist() == [0, 3, 4, STOP_INDEX]
+    assert torch.equal(out["plan", "residual"], torch.zeros(4, 16))
+
+
+@pytest.mark.parametrize("batch", [1, 64])
+def test_from_scratch_baseline_shapes(batch):
+    out = make_from_scratch_actor()(synthetic_obs(batch))
+    assert out["action"].shape == (batch, 16) and out["action_log_prob"].shape == (batch,)
