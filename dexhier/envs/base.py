@@ -18,7 +18,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from dexhier.envs.allegro import JOINT_RANGES, NUM_JOINTS
-from dexhier.envs.config import CANONICAL_POSE, InHandConfig
+from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler
 from dexhier.envs.metrics import METRIC_NAMES, SubstepMetrics
 from dexhier.envs.randomization import DomainRandomizer
@@ -59,7 +59,14 @@ class InHandEnv(EnvBase):
         self.joint_hi = torch.as_tensor(JOINT_RANGES[:, 1], dtype=torch.float32, device=dev)
         scales = torch.as_tensor(self.scene.variant_scales(), dtype=torch.float32, device=dev)
         self.world_scale = scales[self.sim.variant_ids]
-        self.hand_centre = torch.tensor([-0.01, 0.0, 0.58], device=dev)
+        self.hand_centre = torch.tensor(HAND_CENTRE, device=dev)
+        # Host-side constants made once: a captured graph cannot copy from host memory.
+        canonical = self.sim.qpos0.clone()
+        a = self.scene.object_qpos
+        canonical[:16] = torch.tensor(CANONICAL_POSE, device=dev)
+        canonical[a:a + 3] = self.hand_centre
+        canonical[a + 3:a + 7] = torch.tensor([1.0, 0.0, 0.0, 0.0], device=dev)
+        self._canonical_qpos = canonical
         # Static buffers the captured graphs read and write (never rebound).
         z = lambda *s, **k: torch.zeros(n, *s, device=dev, **k)  # noqa: E731
         self._action, self._target, self._init_qpos = z(NUM_JOINTS), z(NUM_JOINTS), z(self.scene.mjm.nq)
@@ -122,15 +129,9 @@ class InHandEnv(EnvBase):
 
     def _initial_state(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-world reset qpos ``[N, nq]`` and PD targets ``[N, 16]``."""
-        n, dev = self.config.num_worlds, self.device
-        qpos = self.sim.qpos0.expand(n, -1).clone()
-        a = self.scene.object_qpos
-        if self.grasps is None:
-            pose = torch.tensor(CANONICAL_POSE, device=dev)
-            qpos[:, :16] = pose
-            qpos[:, a:a + 3] = self.hand_centre + torch.tensor([0.0, 0.0, 0.03], device=dev)
-            qpos[:, a + 3:a + 7] = torch.tensor([1.0, 0.0, 0.0, 0.0], device=dev)
-        else:
+        qpos = self._canonical_qpos.expand(self.config.num_worlds, -1).clone()
+        if self.grasps is not None:
+            a = self.scene.object_qpos
             g = self.grasps.sample(self.sim.variant_ids, self._gen)
             qpos[:, :16] = g[:, :16]
             qpos[:, a:a + 7] = g[:, 16:]

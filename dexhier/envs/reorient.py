@@ -65,14 +65,18 @@ class ReorientConfig(InHandConfig):
             raise ValueError(f"reward_eps must be > 0, got {self.reward_eps}")
 
 
-def sample_goal_rotation(protocol: str, n: int, gen: torch.Generator, device) -> torch.Tensor:
-    """``[n, 4]`` rotations (wxyz) drawn by ``protocol``; for so3, uniform (Shoemake)."""
+def sample_goal_rotation(protocol: str, n: int, gen: torch.Generator, axes: torch.Tensor) -> torch.Tensor:
+    """``[n, 4]`` rotations (wxyz) drawn by ``protocol``; for so3, uniform (Shoemake).
+
+    ``axes``: the ``[6, 3]`` canonical axes on the target device (passed in so that no host
+    copy happens inside a captured graph).
+    """
+    device = axes.device
     if protocol == "so3":
         u = torch.rand(n, 3, generator=gen, device=device)
         a, b = torch.sqrt(1 - u[:, 0]), torch.sqrt(u[:, 0])
         t1, t2 = 2 * math.pi * u[:, 1], 2 * math.pi * u[:, 2]
         return torch.stack([b * torch.cos(t2), a * torch.sin(t1), a * torch.cos(t1), b * torch.sin(t2)], -1)
-    axes = AXES.to(device)
     first = torch.randint(0, 6, (n,), generator=gen, device=device)
     if protocol == "single":
         angle = torch.where(torch.rand(n, generator=gen, device=device) < 0.5, math.pi / 2, math.pi)
@@ -102,6 +106,7 @@ class ReorientEnv(InHandEnv):
         self._goal = torch.zeros(cfg.num_worlds, 4, device=torch.device(cfg.device))
         self._goal[:, 0] = 1.0
         self._distance = torch.zeros(cfg.num_worlds, device=torch.device(cfg.device))
+        self._axes = AXES.to(torch.device(cfg.device))
         super().__init__(cfg)
 
     def _task_specs(self) -> dict:
@@ -111,7 +116,7 @@ class ReorientEnv(InHandEnv):
 
     def _task_reset(self, mask: torch.Tensor) -> None:
         _, quat = self.sim.object_pose()
-        rel = sample_goal_rotation(self.config.goal, self.config.num_worlds, self._gen, self.device)
+        rel = sample_goal_rotation(self.config.goal, self.config.num_worlds, self._gen, self._axes)
         goal = quat_normalize(quat_multiply(rel, quat))
         self._goal.copy_(torch.where(mask[:, None], goal, self._goal))
         self._distance.copy_(quat_distance(quat, self._goal))

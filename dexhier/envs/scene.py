@@ -101,7 +101,8 @@ class Scene:
             object geom / body.
         object_body / object_geom / object_qpos / object_dof: indices in ``mjm``.
         hand_geoms: geom ids of the hand.
-        fingertip_sites: site ids of the fingertips (index, middle, ring, thumb).
+        fingertip_sites / fingertip_geoms: ids of the fingertip sites and capsules (index,
+            middle, ring, thumb).
     """
 
     config: SceneConfig
@@ -115,6 +116,7 @@ class Scene:
     object_dof: int
     hand_geoms: np.ndarray
     fingertip_sites: np.ndarray
+    fingertip_geoms: np.ndarray
 
     @property
     def num_variants(self) -> int:
@@ -200,4 +202,5 @@ def build_scene(cfg: SceneConfig | None = None) -> Scene:
         object_dof=int(mjm.jnt_dofadr[mjm.body_jntadr[obj_body]]),
         hand_geoms=hand_geoms,
         fingertip_sites=np.array([mjm.site(s).id for s in fingertip_site_names()], dtype=np.int64),
+        fingertip_geoms=np.array([mjm.geom(s).id for s in fingertip_site_names()], dtype=np.int64),
     )

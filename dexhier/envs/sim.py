@@ -114,6 +114,7 @@ class BatchedSim:
             self.d = mjw.put_data(mjm, mjd, nworld=n, nconmax=config.nconmax, njmax=config.njmax)
         self.m.opt.warn_overflow = FAULT_OVERFLOWS  # no device printf for solver iteration limits
         self.data = WarpViews(self.d, DATA_VIEWS)
+        self.contacts = WarpViews(self.d.contact, ("geom", "worldid", "dist"))
         self.model = WarpViews(self.m, BATCHED_MODEL_FIELDS)
         if variant_ids is None:
             variant_ids = np.arange(n) % scene.num_variants
@@ -221,6 +222,23 @@ class BatchedSim:
         d = self.data
         finite = torch.isfinite(d.qpos).all(-1) & torch.isfinite(d.qvel).all(-1)
         return ((d.overflow & FAULT_OVERFLOWS) != 0) | ~finite
+
+    def geom_contacts(self, geoms: torch.Tensor, other: int, *, max_dist: float = 0.0) -> torch.Tensor:
+        """``[num_worlds, len(geoms)]`` bool: geom ``geoms[k]`` touches geom ``other``.
+
+        Reads MuJoCo Warp's pooled contact list on the device (no host sync), counting
+        contacts with distance <= ``max_dist``.
+        """
+        c, n = self.contacts, self.config.num_worlds
+        slot = torch.full((self.scene.mjm.ngeom,), len(geoms), dtype=torch.long, device=self.torch_device)
+        slot[geoms] = torch.arange(len(geoms), device=self.torch_device)
+        live = torch.arange(c.dist.shape[0], device=self.torch_device) < self.data.nacon[0]
+        g1, g2 = c.geom[:, 0].long().clamp_min(0), c.geom[:, 1].long().clamp_min(0)
+        k = torch.where(g2 == other, slot[g1], torch.where(g1 == other, slot[g2], len(geoms)))
+        hit = (live & (c.dist <= max_dist)).float()
+        count = torch.zeros(n, len(geoms) + 1, device=self.torch_device)
+        count.index_put_((c.worldid.long().clamp(0, n - 1), k), hit, accumulate=True)
+        return count[:, : len(geoms)] > 0
 
     # -- convenience views --------------------------------------------------------------------
     def object_pose(self) -> tuple[torch.Tensor, torch.Tensor]:

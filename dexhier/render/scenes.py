@@ -18,7 +18,10 @@ import trimesh
 
 from dexhier.render.camera import CameraConfig, look_at_rotation
 
-__all__ = ["Scene", "toy_hand_scene", "finger_joint_ranges"]
+__all__ = [
+    "Scene", "SceneBatch", "finger_joint_ranges", "random_states", "reference_depth",
+    "scene_batch", "toy_hand_scene",
+]
 
 HAND_BASE = (0.0, 0.0, 0.5)
 
@@ -63,11 +66,11 @@ def toy_hand_scene(
     object_mesh: trimesh.Trimesh,
     *,
     camera: CameraConfig | None = None,
-    object_pos: tuple[float, float, float] = (0.0, 0.0, 0.6),
+    object_pos: tuple[float, float, float] = (0.0, 0.0, 0.565),
 ) -> Scene:
     """Palm box + 4 fingers (3 hinged box links and a capsule tip each) around a mesh object.
 
-    Joint ``qpos`` layout: object free joint (7), then 3 curl hinges per finger (12).
+    Joint ``qpos`` layout: the object free joint (7), then 3 curl hinges per finger (12).
     """
     spec = mujoco.MjSpec()
     spec.compiler.degree = False
@@ -83,7 +86,7 @@ def toy_hand_scene(
     obj.add_geom(name="object", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object")
     hand = world.add_body(name="hand", pos=list(HAND_BASE))
     hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.045, 0.055, 0.01])
-    half_link = 0.012
+    half_link = 0.017
     for f, ang in enumerate((math.pi / 4, 3 * math.pi / 4, 5 * math.pi / 4, 7 * math.pi / 4)):
         ca, sa = math.cos(ang), math.sin(ang)
         # finger frame: z up, local x points to the hand centre; curl about local y
@@ -102,7 +105,7 @@ def toy_hand_scene(
     model = spec.compile()
     occ = [
         g for g in range(model.ngeom)
-        if model.geom_type[g] in (mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE)
+        if int(model.geom_type[g]) in (int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
     ]  # fmt: skip
     gobj = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object")
     return Scene(
@@ -117,3 +120,83 @@ def finger_joint_ranges(model: mujoco.MjModel) -> np.ndarray:
     """[nhinge, 2] ranges of the hinge joints, in qpos order after the free joint."""
     hinge = model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
     return np.asarray(model.jnt_range[hinge], np.float64)
+
+
+@dataclass(frozen=True)
+class SceneBatch:
+    """Per-world kinematics of a :class:`Scene`, in the layout ``DepthRenderer.render`` takes.
+
+    Args:
+        qpos: float64 [N, nq] joint positions.
+        geom_xpos: float32 [N, ngeom, 3]; geom_xmat: float32 [N, ngeom, 3, 3].
+        obj_pos: float32 [N, 3]; obj_quat: float32 [N, 4] (wxyz).
+    """
+
+    qpos: np.ndarray
+    geom_xpos: torch.Tensor
+    geom_xmat: torch.Tensor
+    obj_pos: torch.Tensor
+    obj_quat: torch.Tensor
+
+
+def random_states(
+    scene: Scene,
+    num_worlds: int,
+    *,
+    seed: int = 0,
+    curl: tuple[float, float] = (-0.1, 0.4),
+    pos_std: float = 0.01,
+) -> np.ndarray:
+    """qpos [N, nq]: random object orientation, object position jitter, finger curls U(curl)."""
+    m = scene.model
+    rng = np.random.default_rng(seed)
+    adr = int(m.jnt_qposadr[m.body_jntadr[scene.object_body]])
+    qpos = np.tile(m.qpos0, (num_worlds, 1))
+    qpos[:, adr : adr + 3] += rng.normal(0.0, pos_std, (num_worlds, 3))
+    quat = rng.normal(size=(num_worlds, 4))
+    qpos[:, adr + 3 : adr + 7] = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    hinge = np.ones(m.nq, dtype=bool)
+    hinge[adr : adr + 7] = False
+    qpos[:, hinge] = rng.uniform(curl[0], curl[1], (num_worlds, int(hinge.sum())))
+    return qpos
+
+
+def scene_batch(scene: Scene, qpos: np.ndarray) -> SceneBatch:
+    """Classic-MuJoCo kinematics of every row of ``qpos``."""
+    m = scene.model
+    d = mujoco.MjData(m)
+    n = qpos.shape[0]
+    xpos = np.zeros((n, m.ngeom, 3), np.float32)
+    xmat = np.zeros((n, m.ngeom, 3, 3), np.float32)
+    op = np.zeros((n, 3), np.float32)
+    oq = np.zeros((n, 4), np.float32)
+    for w in range(n):
+        d.qpos[:] = qpos[w]
+        mujoco.mj_kinematics(m, d)
+        xpos[w] = d.geom_xpos
+        xmat[w] = d.geom_xmat.reshape(-1, 3, 3)
+        op[w] = d.xpos[scene.object_body]
+        oq[w] = d.xquat[scene.object_body]
+    return SceneBatch(qpos, *(torch.from_numpy(a) for a in (xpos, xmat, op, oq)))
+
+
+def reference_depth(scene: Scene, qpos: np.ndarray, camera) -> np.ndarray:
+    """Ray-cast segmented depth [N, H, W] for each world, with that world's camera state.
+
+    ``camera`` is a :class:`~dexhier.render.camera.PinholeCamera` with N worlds.
+    """
+    from dexhier.render.reference import raycast_depth
+
+    m = scene.model
+    d = mujoco.MjData(m)
+    cfg = camera.config
+    out = np.zeros((qpos.shape[0], cfg.height, cfg.width), np.float32)
+    for w in range(qpos.shape[0]):
+        d.qpos[:] = qpos[w]
+        mujoco.mj_kinematics(m, d)
+        out[w] = raycast_depth(
+            m, d, cam_pos=camera.pos[w].cpu().numpy(), cam_rot=camera.rot[w].cpu().numpy(),
+            intrinsics=camera.intrinsics[w].cpu().numpy(), height=cfg.height, width=cfg.width,
+            object_geoms=scene.object_geoms,
+        )  # fmt: skip
+    return out

@@ -1,0 +1,71 @@
+"""Shared pieces of the benchmark scripts: timing and the JSON result convention."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import re
+import statistics
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+
+def device_name(device: str) -> str:
+    return torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "cpu"
+
+
+def git_rev() -> str:
+    try:
+        return subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True,
+                                       stderr=subprocess.DEVNULL).strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def time_per_call(fn: Callable[[], None], *, device: str, warmup: int, iters: int, repeats: int = 3) -> float:
+    """Median seconds per ``fn()`` call over ``repeats`` timed blocks of ``iters`` calls."""
+    for _ in range(warmup):
+        fn()
+    samples = []
+    for _ in range(repeats):
+        if device.startswith("cuda"):
+            start, end = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+            torch.cuda.synchronize()
+            start.record()
+            for _ in range(iters):
+                fn()
+            end.record()
+            torch.cuda.synchronize()
+            samples.append(start.elapsed_time(end) / 1000.0 / iters)
+        else:
+            t0 = time.perf_counter()
+            for _ in range(iters):
+                fn()
+            samples.append((time.perf_counter() - t0) / iters)
+    return statistics.median(samples)
+
+
+def write_result(name: str, device: str, rows: list[dict], out_dir: str | Path) -> Path:
+    """Writes ``<out_dir>/<name>-<card>-<date>.json`` in the DESIGN.md convention."""
+    card = device_name(device)
+    now = _dt.datetime.now(_dt.timezone.utc)
+    slug = re.sub(r"[^A-Za-z0-9]+", "-", card).strip("-").lower() or "cpu"
+    path = Path(out_dir) / f"{name}-{slug}-{now.date().isoformat()}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"benchmark": name, "device": card, "git": git_rev(), "date": now.isoformat(timespec="seconds"),
+           "rows": rows}
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    return path
+
+
+def print_table(rows: list[dict]) -> None:
+    if not rows:
+        return
+    keys = list(rows[0])
+    print(" | ".join(keys))
+    for r in rows:
+        print(" | ".join(f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys))

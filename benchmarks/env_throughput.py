@@ -1,0 +1,108 @@
+"""Control steps/s of RotationEnv against raw physics of the same model, in one run.
+
+Per world count: the env (TorchRL ``step_and_maybe_reset`` with random actions, the whole
+control step in a CUDA graph), raw ``mujoco_warp.step`` ×6 of the same model captured as a
+graph from the same grasp states, and classic MuJoCo (``mujoco.rollout`` on every CPU core)
+on the same model and states. Writes ``benchmarks/results/env_throughput-<card>-<date>.json``.
+
+    python benchmarks/env_throughput.py --device cuda --worlds 1024 4096 16384
+    python benchmarks/env_throughput.py --device cpu --worlds 8 --quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import print_table, time_per_call, write_result  # noqa: E402
+
+from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
+from dexhier.envs.sim import BatchedSim, SimConfig  # noqa: E402
+
+
+def bench_env(env: RotationEnv, *, device: str, warmup: int, iters: int) -> float:
+    td = env.reset()
+    gen = torch.Generator(device=device).manual_seed(0)
+    state = {"td": td}
+
+    def step():
+        t = state["td"]
+        t["action"] = torch.rand(env.batch_size + (16,), generator=gen, device=device) * 2 - 1
+        _, state["td"] = env.step_and_maybe_reset(t)
+
+    return time_per_call(step, device=device, warmup=warmup, iters=iters)
+
+
+def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int) -> float:
+    sim = BatchedSim(env.scene, SimConfig(num_worlds=env.sim.config.num_worlds, device=device))
+    sim.data.qpos.copy_(env.sim.data.qpos)
+    sim.data.ctrl.copy_(env.sim.data.ctrl)
+    run = sim.capture(sim.physics_step)
+    return time_per_call(run, device=device, warmup=warmup, iters=iters)
+
+
+def bench_cpu_mujoco(env: RotationEnv, *, nstep: int, nbatch: int) -> float:
+    mjm = env.scene.mjm
+    nthread = os.cpu_count() or 1
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    qpos = env.sim.data.qpos[:nbatch].cpu().numpy().astype(np.float64)
+    data = mujoco.MjData(mjm)
+    states = np.zeros((len(qpos), mujoco.mj_stateSize(mjm, spec)))
+    for i, q in enumerate(qpos):
+        data.qpos[:] = q
+        data.ctrl[:] = q[:16]
+        states[i] = 0.0
+        mujoco.mj_getState(mjm, data, states[i], spec)
+    ctrl = np.repeat(qpos[:, None, :16], nstep, axis=1)
+    datas = [mujoco.MjData(mjm) for _ in range(nthread)]
+    import time
+
+    with rollout.Rollout(nthread=nthread) as r:
+        r.rollout(mjm, datas, states, ctrl[:, :2])  # warm-up
+        t0 = time.perf_counter()
+        r.rollout(mjm, datas, states, ctrl)
+        dt = time.perf_counter() - t0
+    return len(qpos) * nstep / dt / env.sim.config.substeps
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 16384])
+    p.add_argument("--grasp-cache", default="default", help="'default', a path, or 'none'")
+    p.add_argument("--quick", action="store_true", help="few iterations (sanity run)")
+    p.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    args = p.parse_args()
+    warmup, iters = (1, 2) if args.quick else (10, 50)
+    rows = []
+    for n in args.worlds:
+        cache = None if args.grasp_cache == "none" else args.grasp_cache
+        env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache))
+        t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
+        t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters)
+        cpu = bench_cpu_mujoco(env, nstep=60 if args.quick else 600, nbatch=min(n, 256))
+        rows.append({
+            "num_worlds": n,
+            "env_control_steps_per_s": n / t_env,
+            "raw_control_steps_per_s": n / t_raw,
+            "overhead": 1.0 - t_raw / t_env,
+            "cpu_mujoco_control_steps_per_s": cpu,
+            "sim_faults": int(env.fault_count.item()),
+        })
+        print_table(rows[-1:])
+        del env
+    path = write_result("env_throughput", args.device, rows, args.out)
+    print_table(rows)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

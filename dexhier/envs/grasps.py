@@ -1,0 +1,155 @@
+"""Generate the grasp cache (HORA's procedure), batched over every world.
+
+Each round, every world takes ``CANONICAL_POSE`` + ``noise``·U(−1, 1) (clamped to the joint
+limits) as its pose and PD target, the object is dropped in at the hand centre with a random
+orientation, and the hand holds still for ``settle_steps`` control steps. A world's final
+state is kept as a grasp when every fingertip is within ``max_tip_distance`` of the object
+centre, at least ``min_tip_contacts`` fingertips touch it, it stays above the drop height and
+the physics reported no fault. Rounds repeat until each variant has ``per_variant`` grasps.
+
+Usage::
+
+    python -m dexhier.envs.grasps --out dexhier/envs/data/grasps_default.npz \\
+        --device cuda --num-worlds 16384 --per-variant 1000
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from dexhier.envs.allegro import JOINT_RANGES
+from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE
+from dexhier.envs.grasp_cache import GraspCache
+from dexhier.envs.objects import ALL_OBJECTS
+from dexhier.envs.scene import SceneConfig, build_scene
+from dexhier.envs.sim import BatchedSim, SimConfig
+from dexhier.modules.rotations import quat_normalize
+
+
+@dataclass(frozen=True)
+class GraspGenConfig:
+    """Settings of the grasp search (stored in the cache for provenance).
+
+    Args:
+        noise: half-width of the uniform joint noise around the canonical pose (rad).
+        settle_steps: control steps (20 Hz) the hand holds before the check.
+        drop_offset: height above the hand centre where the object is released (m).
+        max_tip_distance: every fingertip within this of the object centre (m).
+        min_tip_contacts: fingertips that must touch the object.
+        drop_height: the object must stay above this world height (m).
+        per_variant: grasps to keep per variant.
+        max_rounds: give up after this many rounds (raises if a variant is short).
+    """
+
+    noise: float = 0.25
+    settle_steps: int = 50
+    drop_offset: float = 0.0
+    max_tip_distance: float = 0.1
+    min_tip_contacts: int = 2
+    drop_height: float = 0.52
+    per_variant: int = 500
+    max_rounds: int = 50
+
+    def __post_init__(self) -> None:
+        if self.per_variant < 1 or self.max_rounds < 1 or self.settle_steps < 1:
+            raise ValueError("per_variant, max_rounds and settle_steps must be >= 1")
+        if not 1 <= self.min_tip_contacts <= 4:
+            raise ValueError(f"min_tip_contacts must be in 1..4, got {self.min_tip_contacts}")
+
+
+def _random_quat(n: int, gen: torch.Generator, device) -> torch.Tensor:
+    return quat_normalize(torch.randn(n, 4, generator=gen, device=device))
+
+
+def _one_round(sim: BatchedSim, gen: GraspGenConfig, rng: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """Runs one drop-and-hold round; returns (kept mask ``[N]``, states ``[N, 23]``)."""
+    n, dev, s = sim.config.num_worlds, sim.torch_device, sim.scene
+    lo = torch.as_tensor(JOINT_RANGES[:, 0], dtype=torch.float32, device=dev)
+    hi = torch.as_tensor(JOINT_RANGES[:, 1], dtype=torch.float32, device=dev)
+    pose = torch.tensor(CANONICAL_POSE, device=dev) + gen.noise * (2 * torch.rand(n, 16, generator=rng, device=dev) - 1)
+    pose = torch.clamp(pose, lo, hi)
+    qpos = sim.qpos0.expand(n, -1).clone()
+    a = s.object_qpos
+    centre = torch.tensor(HAND_CENTRE, device=dev)
+    qpos[:, :16] = pose
+    qpos[:, a:a + 3] = centre + torch.tensor([0.0, 0.0, gen.drop_offset], device=dev)
+    qpos[:, a + 3:a + 7] = _random_quat(n, rng, dev)
+    sim.reset_worlds(torch.ones(n, dtype=torch.bool, device=dev), qpos, pose)
+    faulted = torch.zeros(n, dtype=torch.bool, device=dev)
+    for _ in range(gen.settle_steps):
+        sim.physics_step()
+        faulted |= sim.faults()
+    pos, quat = sim.object_pose()
+    sim_tips = sim.data.site_xpos[:, torch.as_tensor(s.fingertip_sites, device=dev)]
+    near = ((sim_tips - pos[:, None]).norm(dim=-1) < gen.max_tip_distance).all(-1)
+    touching = sim.geom_contacts(torch.as_tensor(s.fingertip_geoms, device=dev), s.object_geom, max_dist=1e-3)
+    kept = near & (touching.sum(-1) >= gen.min_tip_contacts) & (pos[:, 2] > gen.drop_height) & ~faulted
+    state = torch.cat([sim.data.qpos[:, :16], pos, quat], dim=-1)
+    return kept, state
+
+
+def generate_grasps(scene_cfg: SceneConfig, gen: GraspGenConfig, *, num_worlds: int, device: str,
+                    seed: int = 0, progress: bool = True) -> GraspCache:
+    """Searches grasps for every variant of ``scene_cfg``; see the module docstring."""
+    scene = build_scene(scene_cfg)
+    sim = BatchedSim(scene, SimConfig(num_worlds=num_worlds, device=device))
+    rng = torch.Generator(device=sim.torch_device).manual_seed(seed)
+    found: dict[int, list[np.ndarray]] = {v: [] for v in range(scene.num_variants)}
+    ids = sim.variant_ids
+    attempts = 0
+    bar = tqdm(total=gen.per_variant * scene.num_variants, desc="grasps", disable=not progress)
+    t0 = time.time()
+    for _ in range(gen.max_rounds):
+        kept, state = _one_round(sim, gen, rng)
+        attempts += num_worlds
+        kept_np, state_np, ids_np = kept.cpu().numpy(), state.cpu().numpy(), ids.cpu().numpy()
+        before = sum(min(len(np.concatenate(f)) if f else 0, gen.per_variant) for f in found.values())
+        for v in range(scene.num_variants):
+            found[v].append(state_np[kept_np & (ids_np == v)])
+        after = sum(min(len(np.concatenate(f)), gen.per_variant) for f in found.values())
+        bar.update(after - before)
+        if all(len(np.concatenate(f)) >= gen.per_variant for f in found.values()):
+            break
+    bar.close()
+    grasps, scales = {}, {}
+    for v, variant in enumerate(scene.variants):
+        rows = np.concatenate(found[v])
+        if len(rows) < gen.per_variant:
+            raise RuntimeError(
+                f"only {len(rows)} of {gen.per_variant} grasps for {variant.mesh_name} after "
+                f"{gen.max_rounds} rounds; raise max_rounds or num_worlds, or relax the checks"
+            )
+        grasps[variant.mesh_name] = rows[: gen.per_variant]
+        scales[variant.mesh_name] = variant.scale
+    settings = {"generator": asdict(gen), "scene_seed": scene_cfg.seed, "scale_jitter": scene_cfg.scale_jitter,
+                "seed": seed, "attempts": attempts, "seconds": round(time.time() - t0, 1),
+                "device": device, "num_worlds": num_worlds}
+    return GraspCache(grasps, scales, settings)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", required=True, help="output .npz path")
+    p.add_argument("--objects", nargs="+", default=list(ALL_OBJECTS))
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--num-worlds", type=int, default=4096)
+    p.add_argument("--per-variant", type=int, default=500)
+    p.add_argument("--max-rounds", type=int, default=50)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    cache = generate_grasps(SceneConfig(objects=tuple(args.objects)),
+                            GraspGenConfig(per_variant=args.per_variant, max_rounds=args.max_rounds),
+                            num_worlds=args.num_worlds, device=args.device, seed=args.seed)
+    cache.save(args.out)
+    print(f"wrote {sum(len(g) for g in cache.grasps.values())} grasps for {len(cache.grasps)} variants "
+          f"to {args.out} ({cache.settings['attempts']} attempts, {cache.settings['seconds']} s)")
+
+
+if __name__ == "__main__":
+    main()

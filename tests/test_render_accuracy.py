@@ -1,0 +1,105 @@
+"""Renderer vs. MuJoCo ray casting (mj_multiRay) on a toy hand scene, 64x64, with occlusion.
+
+Acceptance per object: IoU >= 0.95 and median |depth error| <= 2 mm pooled over the poses; per
+pose, median error <= 2 mm always and IoU >= 0.95 where >= 40 object pixels are visible (the
+fingers hide about half the object; a 10-pixel sliver cannot carry a 5 % IoU tolerance).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from dexhier.render import (
+    CameraConfig,
+    DepthRenderer,
+    DepthRendererConfig,
+    OccluderSet,
+    depth_metrics,
+    sample_surface_points,
+)
+from dexhier.render.scenes import random_states, reference_depth, scene_batch, toy_hand_scene
+
+NUM_POSES = 8
+MIN_PIXELS_FOR_IOU = 40
+PRIMITIVES = {
+    "sphere": lambda: trimesh.creation.icosphere(radius=0.03, subdivisions=4),
+    "cylinder": lambda: trimesh.creation.cylinder(radius=0.025, height=0.07, sections=64),
+    "box": lambda: trimesh.creation.box(extents=(0.05, 0.05, 0.05)),
+    "capsule": lambda: trimesh.creation.capsule(height=0.04, radius=0.02),
+}
+
+
+def _check_object(mesh: trimesh.Trimesh, seed: int) -> None:
+    cam = CameraConfig()  # randomized FOV and camera pose noise, as in training
+    scene = toy_hand_scene(mesh, camera=cam)
+    samples = sample_surface_points(mesh, 1500)
+    cfg = DepthRendererConfig(camera=cam)
+    r = DepthRenderer.from_mujoco(
+        scene.model, num_worlds=NUM_POSES, occluder_geoms=scene.occluder_geoms,
+        samples=[samples], config=cfg,
+    )  # fmt: skip
+    qpos = random_states(scene, NUM_POSES, seed=seed, curl=(-0.1, 0.4))
+    b = scene_batch(scene, qpos)
+    variant = torch.zeros(NUM_POSES, dtype=torch.int64)
+    depth = r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant).numpy()[:, 0]
+    ref = reference_depth(scene, qpos, r.camera)
+    pooled = depth_metrics(depth, ref)
+    print(f"pooled over {NUM_POSES} poses: {pooled}")
+    assert pooled["iou"] >= 0.95 and pooled["median_abs_err_mm"] <= 2.0, pooled
+    well_visible = 0
+    for w in range(NUM_POSES):
+        m = depth_metrics(depth[w], ref[w])
+        assert m["median_abs_err_mm"] <= 2.0, f"pose {w}: {m}"
+        # one pixel is > 5 % of a mask smaller than 20 pixels: judge IoU on visible objects
+        if m["ref_pixels"] >= MIN_PIXELS_FOR_IOU:
+            well_visible += 1
+            assert m["iou"] >= 0.95, f"pose {w}: {m}"
+    assert well_visible >= NUM_POSES // 2
+    # the fingers really hide part of the object in these poses
+    bare = DepthRenderer(num_worlds=NUM_POSES, samples=[samples], occluders=OccluderSet.empty(), config=cfg)
+    unoccluded = bare.render(None, None, b.obj_pos, b.obj_quat, variant).numpy()[:, 0]
+    hidden = int(((unoccluded > 0) & (depth == 0)).sum())
+    print(f"hidden by the hand: {hidden} of {int((unoccluded > 0).sum())} object pixels")
+    assert hidden > 20
+
+
+@pytest.mark.parametrize("name", sorted(PRIMITIVES))
+def test_primitive_objects_match_raycast(name: str) -> None:
+    _check_object(PRIMITIVES[name](), seed=3)
+
+
+def test_env_objects_match_raycast() -> None:
+    objects = pytest.importorskip("dexhier.envs.objects")
+    for name in objects.ALL_OBJECTS:
+        _check_object(objects.make_object(name).mesh, seed=5)
+
+
+def test_object_outside_frustum_is_empty() -> None:
+    mesh = PRIMITIVES["sphere"]()
+    r = DepthRenderer(
+        num_worlds=3, samples=[sample_surface_points(mesh, 512)], occluders=OccluderSet.empty(),
+        config=DepthRendererConfig(camera=CameraConfig(pos_std=0.0, rot_std=0.0)),
+    )  # fmt: skip
+    # behind the camera, far to the side, and in view (control)
+    pos = torch.tensor([[0.3, 0.35, 0.95], [2.0, -2.0, 0.65], [0.0, 0.0, 0.65]])
+    quat = torch.tensor([[1.0, 0.0, 0.0, 0.0]] * 3)
+    depth = r.render(None, None, pos, quat, torch.zeros(3, dtype=torch.int32))
+    assert depth[0].abs().sum() == 0 and depth[1].abs().sum() == 0
+    assert (depth[2] > 0).sum() > 20
+
+
+def test_planar_depth_of_a_facing_box() -> None:
+    """A box face squarely facing an axis-aligned camera reads its exact planar depth."""
+    mesh = PRIMITIVES["box"]()
+    cam = CameraConfig(position=(0.0, 0.0, 1.0), lookat=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+                       hfov_deg=(60.0, 60.0), pos_std=0.0, rot_std=0.0)  # fmt: skip
+    r = DepthRenderer(num_worlds=1, samples=[sample_surface_points(mesh, 1000)],
+                      occluders=OccluderSet.empty(), config=DepthRendererConfig(camera=cam))  # fmt: skip
+    depth = r.render(None, None, torch.tensor([[0.0, 0.0, 0.7]]), torch.tensor([[1.0, 0, 0, 0]]),
+                     torch.zeros(1, dtype=torch.int32))[0, 0]  # fmt: skip
+    vals = depth[depth > 0]
+    assert vals.numel() > 20
+    np.testing.assert_allclose(vals.numpy(), 0.3 - 0.025, atol=2e-5)
