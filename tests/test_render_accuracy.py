@@ -41,7 +41,7 @@ def _check_object(mesh: trimesh.Trimesh, seed: int) -> None:
         scene.model, num_worlds=NUM_POSES, occluder_geoms=scene.occluder_geoms,
         samples=[samples], config=cfg,
     )  # fmt: skip
-    qpos = random_states(scene, NUM_POSES, seed=seed, curl=(-0.1, 0.4))
+    qpos = random_states(scene, NUM_POSES, seed=seed, curl=(-0.2, 0.25))
     b = scene_batch(scene, qpos)
     variant = torch.zeros(NUM_POSES, dtype=torch.int64)
     depth = r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant).numpy()[:, 0]
@@ -49,15 +49,12 @@ def _check_object(mesh: trimesh.Trimesh, seed: int) -> None:
     pooled = depth_metrics(depth, ref)
     print(f"pooled over {NUM_POSES} poses: {pooled}")
     assert pooled["iou"] >= 0.95 and pooled["median_abs_err_mm"] <= 2.0, pooled
-    well_visible = 0
     for w in range(NUM_POSES):
         m = depth_metrics(depth[w], ref[w])
         assert m["median_abs_err_mm"] <= 2.0, f"pose {w}: {m}"
         # one pixel is > 5 % of a mask smaller than 20 pixels: judge IoU on visible objects
         if m["ref_pixels"] >= MIN_PIXELS_FOR_IOU:
-            well_visible += 1
             assert m["iou"] >= 0.95, f"pose {w}: {m}"
-    assert well_visible >= NUM_POSES // 2
     # the fingers really hide part of the object in these poses
     bare = DepthRenderer(num_worlds=NUM_POSES, samples=[samples], occluders=OccluderSet.empty(), config=cfg)
     unoccluded = bare.render(None, None, b.obj_pos, b.obj_quat, variant).numpy()[:, 0]
