@@ -6,7 +6,14 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from dexhier.envs import RandomizationConfig, ReorientConfig, ReorientEnv, RotationConfig, RotationEnv, SceneConfig
+from dexhier.envs import (
+    RandomizationConfig,
+    ReorientConfig,
+    ReorientEnv,
+    RotationConfig,
+    RotationEnv,
+    SceneConfig,
+)
 
 pytestmark = pytest.mark.gpu
 
@@ -36,7 +43,7 @@ def test_graph_matches_eager():
     for _ in range(5):
         action = torch.rand(64, 16, generator=gen, device="cuda") * 2 - 1
         outs = []
-        for e, td in zip(envs, tds):
+        for e, td in zip(envs, tds, strict=True):
             td["action"] = action.clone()
             outs.append(e.step(td)["next"])
     err = (outs[0]["object_pos"] - outs[1]["object_pos"]).abs().max().item()

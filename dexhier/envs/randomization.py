@@ -96,9 +96,9 @@ class DomainRandomizer:
         cfg, sim = self.config, self.sim
         s, m, nom = sim.scene, sim.model, sim.nominal
         n, dev = sim.config.num_worlds, sim.torch_device
-        b, g = s.object_body, s.object_geom
         if not cfg.enabled:
             return
+        b = s.object_body
         mass = _uniform(cfg.mass, (n,), gen, dev)
         com = _uniform((-cfg.com_offset, cfg.com_offset), (n, 3), gen, dev)
         friction = _uniform(cfg.friction, (n,), gen, dev)

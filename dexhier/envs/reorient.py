@@ -30,7 +30,12 @@ from torchrl.data import Unbounded
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
 from dexhier.envs.rotation import AXES
-from dexhier.modules.rotations import axis_angle_to_quat, quat_distance, quat_multiply, quat_normalize
+from dexhier.modules.rotations import (
+    axis_angle_to_quat,
+    quat_distance,
+    quat_multiply,
+    quat_normalize,
+)
 
 GOAL_PROTOCOLS = ("so3", "single", "multi")
 

@@ -1,0 +1,89 @@
+"""Atomic checkpoints: write to a temporary file in the same folder, then ``os.replace``.
+
+A checkpoint is a ``torch.save`` dict with at least ``iteration``, ``frames``, ``config``
+(the resolved run configuration), ``git`` (revision of the working tree, ``-dirty`` when it
+has uncommitted changes) and whatever state the caller adds (networks, optimizer, curve).
+``latest.pt`` always names the newest complete checkpoint; a run killed while writing leaves
+the previous one intact.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+LATEST = "latest.pt"
+
+
+def git_revision(cwd: str | Path | None = None) -> str:
+    """Short revision of the repository at ``cwd`` (default: this package's), or "unknown"."""
+    where = str(cwd or Path(__file__).resolve().parent)
+    try:
+        rev = subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], cwd=where, text=True,
+                                      stderr=subprocess.DEVNULL).strip()
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD"], cwd=where, stderr=subprocess.DEVNULL).returncode
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return rev + ("-dirty" if dirty else "")
+
+
+def save_atomic(obj: Any, path: str | Path) -> Path:
+    """``torch.save(obj)`` to ``path`` atomically (temporary file + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            torch.save(obj, handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_checkpoint(state: dict, out_dir: str | Path, *, iteration: int, keep_every: bool = True) -> Path:
+    """Write ``ckpt_<iteration>.pt`` (if ``keep_every``) and ``latest.pt`` atomically."""
+    out_dir = Path(out_dir)
+    if keep_every:
+        save_atomic(state, out_dir / f"ckpt_{iteration:06d}.pt")
+    return save_atomic(state, out_dir / LATEST)
+
+
+def resolve_resume(resume: str | None, out_dir: str | Path) -> Path | None:
+    """Map the ``resume=`` option to a checkpoint path.
+
+    ``None``/"" → no resume; ``"auto"`` → ``out_dir/latest.pt`` if it exists (else a fresh
+    run); ``"latest"`` → ``out_dir/latest.pt`` (must exist); anything else → that path (a
+    folder means its ``latest.pt``).
+    """
+    if not resume:
+        return None
+    if resume in ("auto", "latest"):
+        path = Path(out_dir) / LATEST
+        if not path.exists():
+            if resume == "latest":
+                raise FileNotFoundError(f"resume=latest but {path} does not exist; run without resume first")
+            return None
+        return path
+    path = Path(resume)
+    path = path / LATEST if path.is_dir() else path
+    if not path.exists():
+        raise FileNotFoundError(f"resume={resume!r}: no checkpoint at {path}")
+    return path
+
+
+def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu") -> dict:
+    """Load a checkpoint written by :func:`save_checkpoint` (trusted files only)."""
+    state = torch.load(Path(path), map_location=map_location, weights_only=False)
+    for key in ("iteration", "config", "git"):
+        if key not in state:
+            raise KeyError(f"{path} is not a DexHier checkpoint (missing {key!r})")
+    return state

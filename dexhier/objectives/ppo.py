@@ -1,0 +1,134 @@
+"""``PPOLearner``: GAE, ClipPPOLoss, minibatches from an on-device buffer, adaptive-KL Adam.
+
+One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizon]`` (as the
+``Collector`` returns it over an already-batched env):
+
+1. GAE (γ, λ) with the critic on the root and ``"next"`` observations. TorchRL's GAE
+   bootstraps from ``("next", "terminated")``, so a truncated episode (timeout, a sim fault)
+   keeps the value of its last observation, and ``("next", "done")`` cuts the trace.
+2. Optional value normalisation (``value_norm``): the critic learns running-normalised returns.
+3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
+   ``LazyTensorStorage`` on the batch's device), per-minibatch advantage standardisation,
+   clipped value loss, global gradient clipping and, optionally, HORA's adaptive-KL rate.
+
+Metrics come back as 0-d tensors (no host sync); call ``float()`` only when logging.
+
+Example:
+    See ``tests/test_objectives_ppo.py`` (a toy point-reaching env learnt with this class).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
+from dexhier.objectives.ppo_config import PPOConfig
+from dexhier.objectives.value_norm import (
+    NORM_TARGET,
+    NORM_VALUE,
+    DenormalizedCritic,
+    NormalizedValueCritic,
+    RunningMeanStd,
+)
+
+_LOGGED = ("kl_approx", "clip_fraction", "entropy", "explained_variance")
+
+
+class PPOLearner:
+    """PPO on TorchRL parts for one actor-critic pair.
+
+    Args:
+        actor: a ``ProbabilisticActor`` (Gaussian or composite) with ``return_log_prob``.
+        critic: a module writing ``"state_value"`` [B, 1].
+        config: :class:`PPOConfig`.
+        frames_per_batch: frames in each collected batch (num_worlds × horizon).
+        device: where the buffer lives (the collector's storing device).
+    """
+
+    def __init__(self, actor: TensorDictModuleBase, critic: TensorDictModuleBase, *, config: PPOConfig,
+                 frames_per_batch: int, device: torch.device | str) -> None:
+        config.check_batch(frames_per_batch)
+        self.config, self.device = config, torch.device(device)
+        self.value_norm = RunningMeanStd(momentum=config.value_norm_momentum).to(self.device) if config.normalize_value else None
+        loss_critic = NormalizedValueCritic(critic) if self.value_norm is not None else critic
+        self.gae_critic = DenormalizedCritic(loss_critic, self.value_norm) if self.value_norm is not None else critic
+        self.gae = GAE(gamma=config.gamma, lmbda=config.lmbda, value_network=self.gae_critic, average_gae=False)
+        entropy = config.entropy_coeff if config.uses_entropy else None
+        self.loss = ClipPPOLoss(
+            actor, loss_critic, clip_epsilon=config.clip_epsilon, entropy_bonus=config.uses_entropy,
+            entropy_coeff=entropy, critic_coeff=config.critic_coeff, loss_critic_type="l2",
+            normalize_advantage=config.normalize_advantage,
+            clip_value=config.clip_epsilon if config.clip_value else None,
+        )  # fmt: skip
+        if self.value_norm is not None:
+            self.loss.set_keys(value=NORM_VALUE, value_target=NORM_TARGET)
+        self.params = [p for p in self.loss.parameters() if p.requires_grad]
+        lr = torch.tensor(config.lr, device=self.device) if config.adaptive_kl else config.lr
+        self.optimizer = torch.optim.Adam(self.params, lr=lr)
+        self.schedule = (AdaptiveKLLearningRate(self.optimizer, lr=config.lr, target_kl=config.target_kl,
+                                                lr_min=config.lr_min, lr_max=config.lr_max)
+                         if config.adaptive_kl else None)  # fmt: skip
+        self.minibatches_per_epoch = frames_per_batch // config.minibatch_size
+        self.buffer = ReplayBuffer(
+            storage=LazyTensorStorage(frames_per_batch, device=self.device),
+            sampler=SamplerWithoutReplacement(drop_last=True), batch_size=config.minibatch_size,
+        )  # fmt: skip
+
+    @torch.no_grad()
+    def compute_advantage(self, batch: TensorDictBase) -> TensorDictBase:
+        """GAE on ``batch`` [N, T] in place; with value normalisation also the normalised keys."""
+        self.gae(batch)
+        if self.value_norm is not None:
+            self.value_norm.update(batch.get("value_target"))
+            batch.set(NORM_TARGET, self.value_norm.normalize(batch.get("value_target")))
+            batch.set(NORM_VALUE, self.value_norm.normalize(batch.get("state_value")))
+        return batch
+
+    def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+        """One PPO update on a collected batch; returns mean metrics (0-d tensors)."""
+        self.compute_advantage(batch)
+        self.buffer.empty()
+        self.buffer.extend(batch.reshape(-1))
+        sums: dict[str, torch.Tensor] = {}
+        steps = self.config.epochs * self.minibatches_per_epoch
+        for _ in range(steps):
+            out = self.loss(self.buffer.sample())
+            losses = {k: v for k, v in out.items() if isinstance(k, str) and k.startswith("loss_")}
+            total = sum(losses.values())
+            self.optimizer.zero_grad(set_to_none=True)
+            total.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.config.max_grad_norm)
+            self.optimizer.step()
+            if self.schedule is not None:
+                self.schedule.step(out.get("kl_approx"))
+            row = {**{k: v.detach() for k, v in losses.items()}, "grad_norm": grad_norm.detach()}
+            row.update({k: out.get(k).detach() for k in _LOGGED if k in out.keys()})
+            for k, v in row.items():
+                sums[k] = sums.get(k, 0.0) + v
+        metrics = {k: v / steps for k, v in sums.items()}
+        metrics["lr"] = self.schedule.lr.clone() if self.schedule is not None else torch.tensor(self.config.lr)
+        metrics["advantage_std"] = batch.get("advantage").std()
+        metrics["value_target_mean"] = batch.get("value_target").mean()
+        return metrics
+
+    def state_dict(self) -> dict:
+        """Networks, optimizer, learning rate and value statistics (for checkpoints)."""
+        state = {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+        if self.schedule is not None:
+            state["schedule"] = self.schedule.state_dict()
+        if self.value_norm is not None:
+            state["value_norm"] = self.value_norm.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        if self.schedule is not None:
+            self.schedule.load_state_dict(state["schedule"])
+        if self.value_norm is not None:
+            self.value_norm.load_state_dict(state["value_norm"])

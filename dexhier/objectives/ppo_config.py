@@ -1,0 +1,79 @@
+"""``PPOConfig``: every PPO hyper-parameter, with HORA's values as defaults (DESIGN.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class PPOConfig:
+    """PPO settings; defaults are HORA's (IsaacGym, 16,384 envs, horizon 8).
+
+    Args:
+        lr: initial Adam learning rate.
+        adaptive_kl: adapt the learning rate to ``target_kl`` (HORA's schedule, see
+            ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
+        target_kl: the KL the schedule aims for.
+        lr_min / lr_max: bounds of the adapted learning rate.
+        epochs: passes over each collected batch.
+        minibatch_size: frames per gradient step (must divide the batch; see ``check_batch``).
+        gamma / lmbda: discount and GAE λ.
+        clip_epsilon: PPO ratio clip.
+        clip_value: clip the value update around the old value (HORA: yes, by ``clip_epsilon``).
+        critic_coeff: weight of the value loss (HORA: 4).
+        entropy_coeff: one float, or per-head weights (composite actors) keyed by entropy key.
+        max_grad_norm: global gradient-norm clip.
+        normalize_advantage: standardise advantages per minibatch.
+        normalize_value: learn the value in running-normalised return units.
+        value_norm_momentum: update rate of the return statistics (0 < m ≤ 1).
+    """
+
+    lr: float = 5e-3
+    adaptive_kl: bool = True
+    target_kl: float = 0.02
+    lr_min: float = 1e-6
+    lr_max: float = 1e-2
+    epochs: int = 5
+    minibatch_size: int = 32768
+    gamma: float = 0.99
+    lmbda: float = 0.95
+    clip_epsilon: float = 0.2
+    clip_value: bool = True
+    critic_coeff: float = 4.0
+    entropy_coeff: float | dict = 0.0
+    max_grad_norm: float = 1.0
+    normalize_advantage: bool = True
+    normalize_value: bool = True
+    value_norm_momentum: float = 0.01
+
+    def __post_init__(self) -> None:
+        positive = ("lr", "target_kl", "lr_min", "lr_max", "clip_epsilon", "max_grad_norm", "value_norm_momentum")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not self.lr_min <= self.lr <= self.lr_max:
+            raise ValueError(f"PPOConfig.lr={self.lr} must lie in [lr_min={self.lr_min}, lr_max={self.lr_max}]")
+        if self.epochs < 1 or self.minibatch_size < 1:
+            raise ValueError(f"PPOConfig.epochs and minibatch_size must be >= 1, got {self.epochs}, {self.minibatch_size}")
+        if not (0 < self.gamma <= 1 and 0 <= self.lmbda <= 1):
+            raise ValueError(f"PPOConfig needs 0 < gamma <= 1 and 0 <= lmbda <= 1, got {self.gamma}, {self.lmbda}")
+        if self.critic_coeff < 0:
+            raise ValueError(f"PPOConfig.critic_coeff must be >= 0, got {self.critic_coeff}")
+        if self.value_norm_momentum > 1:
+            raise ValueError(f"PPOConfig.value_norm_momentum must be <= 1, got {self.value_norm_momentum}")
+        coeffs = self.entropy_coeff.values() if isinstance(self.entropy_coeff, dict) else [self.entropy_coeff]
+        if any(c < 0 for c in coeffs):
+            raise ValueError(f"PPOConfig.entropy_coeff must be >= 0, got {self.entropy_coeff}")
+
+    def check_batch(self, frames_per_batch: int) -> None:
+        """Raise unless ``minibatch_size`` divides ``frames_per_batch`` (= worlds × horizon)."""
+        if frames_per_batch % self.minibatch_size:
+            raise ValueError(
+                f"PPOConfig.minibatch_size={self.minibatch_size} must divide the batch of "
+                f"{frames_per_batch} frames (num_worlds x horizon); pick a divisor")
+
+    @property
+    def uses_entropy(self) -> bool:
+        if isinstance(self.entropy_coeff, dict):
+            return any(c > 0 for c in self.entropy_coeff.values())
+        return self.entropy_coeff > 0

@@ -1,0 +1,56 @@
+"""Loggers for training runs: TorchRL's W&B logger (offline by default) or its CSV logger.
+
+``make_logger(kind="auto")`` uses W&B when ``wandb`` imports and TorchRL's CSV logger
+otherwise (with a warning saying so). ``WANDB_MODE`` is set to ``offline`` unless the user set
+it, so nothing leaves the machine unless configured (``WANDB_MODE=online``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import warnings
+from pathlib import Path
+
+from torchrl.record.loggers import Logger
+from torchrl.record.loggers.csv import CSVLogger
+
+LOGGER_KINDS = ("auto", "wandb", "csv", "none")
+
+
+def make_logger(kind: str, *, out_dir: str | Path, exp_name: str, project: str = "dexhier",
+                config: dict | None = None, group: str | None = None) -> Logger | None:
+    """A TorchRL logger writing under ``out_dir``; ``kind`` in :data:`LOGGER_KINDS`.
+
+    Args:
+        kind: "wandb", "csv", "auto" (wandb if installed, else csv) or "none".
+        out_dir: run folder (W&B files go to ``out_dir/wandb``, CSV to ``out_dir/csv``).
+        exp_name: run name. project / group: W&B project and group (e.g. a sweep).
+        config: hyper-parameters logged with the run.
+    """
+    if kind not in LOGGER_KINDS:
+        raise ValueError(f"logger={kind!r}; choose one of {LOGGER_KINDS}")
+    if kind == "none":
+        return None
+    has_wandb = importlib.util.find_spec("wandb") is not None
+    if kind == "auto":
+        if not has_wandb:
+            warnings.warn("wandb is not installed: logging to CSV instead (pip install wandb for W&B)",
+                          stacklevel=2)
+        kind = "wandb" if has_wandb else "csv"
+    out_dir = Path(out_dir)
+    if kind == "csv":
+        logger = CSVLogger(exp_name=exp_name, log_dir=str(out_dir / "csv"))
+    else:
+        if not has_wandb:
+            raise ImportError("logger=wandb but wandb is not installed; pip install wandb or use logger=csv")
+        from torchrl.record.loggers.wandb import WandbLogger
+
+        os.environ.setdefault("WANDB_MODE", "offline")
+        (out_dir / "wandb").mkdir(parents=True, exist_ok=True)
+        offline = os.environ["WANDB_MODE"] in ("offline", "dryrun")
+        logger = WandbLogger(exp_name=exp_name, offline=offline, save_dir=str(out_dir), project=project,
+                             group=group, config=config or {})
+    if config and kind == "csv":
+        logger.log_hparams(config)
+    return logger

@@ -1,0 +1,223 @@
+"""The training loop shared by every stage: collect → learn → log → checkpoint, resumable.
+
+A stage supplies :class:`StageParts` (env, collection policy, learner, modules to save);
+:func:`train` runs it under a :class:`LoopConfig`.
+
+Exact resume. The env's physics state cannot be saved, so training is cut into *segments* of
+``checkpoint_every`` iterations. Every segment starts the same way, whether the run is fresh,
+uninterrupted or resumed: torch's generator and the env are seeded from ``(seed, iteration)``
+and a new ``Collector`` resets every world. A checkpoint is written at each segment boundary,
+so ``resume`` from it continues exactly as the uninterrupted run did. A stop for the
+wall-clock budget (``max_minutes``) checkpoints mid-segment; resuming from that one restarts
+the segment there (marked ``exact_resume=False``, with a warning).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType
+from tqdm.auto import tqdm
+
+from dexhier.objectives.checkpoint import (
+    git_revision,
+    load_checkpoint,
+    resolve_resume,
+    save_checkpoint,
+)
+from dexhier.objectives.episode_metrics import batch_metrics
+
+EXPLORATION = {"random": ExplorationType.RANDOM, "deterministic": ExplorationType.DETERMINISTIC}
+
+
+class Learner(Protocol):
+    """What the loop needs from a stage's optimiser (``PPOLearner``, ``SkillDistiller``, …)."""
+
+    def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]: ...
+    def state_dict(self) -> dict: ...
+    def load_state_dict(self, state: dict) -> None: ...
+
+
+@dataclass
+class StageParts:
+    """Everything stage-specific the loop runs.
+
+    Args:
+        env: the (transformed, already batched) env.
+        policy: the module the collector runs (writes ``"action"``).
+        learner: consumes each collected batch.
+        modules: networks saved by name in every checkpoint (what later stages load).
+        metrics: batch → logged statistics (default :func:`batch_metrics`).
+    """
+
+    env: EnvBase
+    policy: TensorDictModuleBase
+    learner: Learner
+    modules: dict[str, nn.Module]
+    metrics: Callable[[TensorDictBase], dict[str, torch.Tensor]] = batch_metrics
+
+
+@dataclass
+class LoopConfig:
+    """The loop's options.
+
+    Args:
+        total_frames: env frames (worlds × steps) to train for.
+        frames_per_batch: frames per iteration (num_worlds × horizon).
+        checkpoint_every: iterations per segment (checkpoint interval, see module docstring).
+        out_dir: run folder (checkpoints, curve.csv/json).
+        seed: base seed of every segment.
+        resume: None, "auto", "latest" or a checkpoint path (see ``checkpoint.resolve_resume``).
+        max_minutes: wall-clock budget; the loop checkpoints and stops when it is spent.
+        log_every: iterations between logged rows (each costs one host sync).
+        exploration: "random" (sample) or "deterministic" (mode) actions during collection.
+        progress: show a tqdm bar.
+        keep_checkpoints: keep ``ckpt_<it>.pt`` files besides ``latest.pt``.
+        crash_after_iteration: testing aid: hard-exit (``os._exit``, like a kill) right after
+            finishing this iteration, without a final checkpoint.
+    """
+
+    total_frames: int
+    frames_per_batch: int
+    checkpoint_every: int
+    out_dir: str
+    seed: int = 0
+    resume: str | None = None
+    max_minutes: float | None = None
+    log_every: int = 1
+    exploration: str = "random"
+    progress: bool = True
+    keep_checkpoints: bool = False
+    crash_after_iteration: int | None = None
+    config: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.frames_per_batch < 1 or self.total_frames < self.frames_per_batch:
+            raise ValueError(f"need total_frames ({self.total_frames}) >= frames_per_batch ({self.frames_per_batch}) >= 1")
+        if self.checkpoint_every < 1 or self.log_every < 1:
+            raise ValueError("checkpoint_every and log_every must be >= 1 iterations")
+        if self.exploration not in EXPLORATION:
+            raise ValueError(f"exploration={self.exploration!r}; choose one of {sorted(EXPLORATION)}")
+        if self.max_minutes is not None and self.max_minutes <= 0:
+            raise ValueError(f"max_minutes must be > 0 (or None for no budget), got {self.max_minutes}")
+
+    @property
+    def iterations(self) -> int:
+        return self.total_frames // self.frames_per_batch
+
+
+def segment_seed(seed: int, iteration: int) -> int:
+    """The seed a segment starting at ``iteration`` uses (torch generator and env)."""
+    return (seed * 1_000_003 + iteration * 7_919) % (2**31 - 1)
+
+
+@dataclass
+class TrainResult:
+    iterations: int
+    frames: int
+    curve: list[dict]
+    checkpoint: Path | None
+    stopped_early: bool
+
+
+def _state(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict], exact: bool) -> dict:
+    return {
+        "iteration": iteration, "frames": iteration * loop.frames_per_batch, "exact_resume": exact,
+        "learner": parts.learner.state_dict(), "modules": {k: m.state_dict() for k, m in parts.modules.items()},
+        "curve": curve, "config": loop.config, "git": git_revision(),
+    }  # fmt: skip
+
+
+def write_curve(curve: list[dict], out_dir: str | Path) -> None:
+    """Write ``curve.json`` and ``curve.csv`` (one row per logged iteration)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "curve.json").write_text(json.dumps(curve, indent=1) + "\n")
+    if curve:
+        cols = list(dict.fromkeys(k for row in curve for k in row))
+        lines = [",".join(cols)] + [",".join(str(row.get(c, "")) for c in cols) for row in curve]
+        (out_dir / "curve.csv").write_text("\n".join(lines) + "\n")
+
+
+def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict]]:
+    path = resolve_resume(loop.resume, loop.out_dir)
+    if path is None:
+        return 0, []
+    state = load_checkpoint(path, map_location=parts.env.device)
+    parts.learner.load_state_dict(state["learner"])
+    for name, module in parts.modules.items():
+        module.load_state_dict(state["modules"][name])
+    if not state.get("exact_resume", True):
+        warnings.warn(f"{path} was written mid-segment (wall-clock stop): the resumed run restarts the env there "
+                      "and will not match an uninterrupted run bit for bit", stacklevel=2)
+    print(f"[dexhier] resumed from {path} at iteration {state['iteration']}")
+    return int(state["iteration"]), list(state.get("curve", []))
+
+
+def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
+    """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
+    start, curve = _resume(parts, loop)
+    total, it, t_start = loop.iterations, start, time.perf_counter()
+    budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
+    bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
+    checkpoint, stopped = None, False
+    while it < total and not stopped:
+        seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total)
+        seed = segment_seed(loop.seed, it)
+        torch.manual_seed(seed)
+        parts.env.set_seed(seed)
+        collector = Collector(parts.env, parts.policy, frames_per_batch=loop.frames_per_batch,
+                              total_frames=(seg_end - it) * loop.frames_per_batch,
+                              exploration_type=EXPLORATION[loop.exploration],
+                              auto_register_policy_transforms=False)  # fmt: skip
+        t_collect = time.perf_counter()
+        for batch in collector:
+            t_update = time.perf_counter()
+            metrics = {**parts.metrics(batch), **parts.learner.update(batch)}
+            it += 1
+            bar.update(1)
+            if it % loop.log_every == 0 or it == seg_end:
+                if parts.env.device.type == "cuda":
+                    torch.cuda.synchronize(parts.env.device)
+                now = time.perf_counter()
+                row = {"iteration": it, "frames": it * loop.frames_per_batch, "time_s": now - t_start,
+                       "collect_s": t_update - t_collect, "update_s": now - t_update,
+                       "frames_per_s": loop.frames_per_batch / max(now - t_collect, 1e-9)}  # fmt: skip
+                row.update({k: float(v) for k, v in metrics.items()})
+                row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+                curve.append(row)
+                bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{row['frames_per_s']:.0f}")
+                if logger is not None:
+                    logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
+            if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
+                os._exit(137)  # the test of resume: die like a killed process
+            if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
+                stopped = True
+                break
+            t_collect = time.perf_counter()
+        collector.shutdown(close_env=False)
+        checkpoint = save_checkpoint(_state(parts, loop, it, curve, exact=not stopped), loop.out_dir,
+                                     iteration=it, keep_every=loop.keep_checkpoints)  # fmt: skip
+        write_curve(curve, loop.out_dir)
+        if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
+            stopped = True
+    bar.close()
+    if stopped:
+        print(f"[dexhier] wall-clock budget of {loop.max_minutes} min spent at iteration {it}/{total}; "
+              f"checkpoint {checkpoint}")
+    return TrainResult(iterations=it, frames=it * loop.frames_per_batch, curve=curve, checkpoint=checkpoint,
+                       stopped_early=stopped)

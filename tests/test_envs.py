@@ -1,0 +1,172 @@
+"""RotationEnv / ReorientEnv: specs, resets, seeding, faults, tasks, TorchRL integration."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs import CatFrames, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from dexhier.envs import (
+    ENV_REGISTRY,
+    ReorientConfig,
+    ReorientEnv,
+    RotationConfig,
+    RotationEnv,
+    SceneConfig,
+)
+from dexhier.envs.reorient import sample_goal_rotation
+from dexhier.envs.rotation import AXES
+from dexhier.modules.rotations import quat_distance, quat_to_axis_angle
+
+N = 4
+SCENE = SceneConfig(objects=("tennis_ball", "cylinder_square"))
+
+
+def make_rotation(**kw) -> RotationEnv:
+    return RotationEnv(RotationConfig(num_worlds=N, scene=SCENE, **kw))
+
+
+@pytest.fixture(scope="module")
+def rot_env() -> RotationEnv:
+    return make_rotation()
+
+
+@pytest.mark.parametrize("name", sorted(ENV_REGISTRY))
+def test_every_registered_env_builds_steps_and_passes_specs(name):
+    cls, cfg_cls = ENV_REGISTRY[name]
+    env = cls(cfg_cls(num_worlds=N, scene=SCENE))
+    check_env_specs(env)
+    td = env.rollout(3, break_when_any_done=False)
+    assert td.batch_size == (N, 3)
+    assert torch.isfinite(td["next", "reward"]).all()
+
+
+def test_reward_is_the_sum_of_its_terms(rot_env):
+    td = rot_env.rollout(3, break_when_any_done=False)
+    nxt = td["next"]
+    total = sum(nxt["info", k] for k in rot_env._reward_terms)
+    torch.testing.assert_close(total, nxt["reward"])
+    clip = rot_env.config.angvel_clip
+    assert (nxt["info", "rotate_reward"].abs() <= clip + 1e-6).all()
+    for k in ("linvel_penalty", "pose_penalty", "torque_penalty", "work_penalty"):
+        assert (nxt["info", k] <= 0).all()
+    for k in ("torque", "work", "dof_acc", "dof_vel", "lin_vel"):
+        assert (nxt["info", k] >= 0).all() and torch.isfinite(nxt["info", k]).all()
+    assert (nxt["info", "torque"] <= 0.5 + 1e-6).all()
+
+
+def test_targets_follow_relative_actions_and_limits(rot_env):
+    td = rot_env.reset()
+    start = td["joint_target"].clone()
+    td["action"] = torch.ones(N, 16)
+    out = rot_env.step(td)["next"]
+    expected = torch.minimum(start + 1.0 / 24.0, rot_env.joint_hi)
+    torch.testing.assert_close(out["joint_target"], expected)
+    torch.testing.assert_close(rot_env.sim.data.ctrl, expected)
+
+
+def test_partial_reset_touches_only_masked_worlds(rot_env):
+    td = rot_env.reset()
+    td["action"] = torch.zeros(N, 16)
+    rot_env.step(td)
+    qpos, target, steps = rot_env.sim.data.qpos.clone(), rot_env._target.clone(), rot_env._steps.clone()
+    mass = rot_env.sim.model.body_mass.clone()
+    mask = torch.tensor([[True], [False], [False], [True]])
+    rot_env.reset(td.set("_reset", mask))
+    keep = ~mask[:, 0]
+    assert torch.equal(rot_env.sim.data.qpos[keep], qpos[keep])
+    assert torch.equal(rot_env._target[keep], target[keep])
+    assert torch.equal(rot_env.sim.model.body_mass[keep], mass[keep])
+    assert torch.equal(rot_env._steps[keep], steps[keep]) and (rot_env._steps[~keep] == 0).all()
+
+
+def test_seeded_cpu_rollouts_are_reproducible():
+    outs = []
+    for _ in range(2):
+        env = make_rotation(seed=3)
+        env.set_seed(11)
+        torch.manual_seed(0)
+        outs.append(env.rollout(3, break_when_any_done=False))
+    for key in (("next", "object_pos"), ("next", "joint_pos"), ("next", "reward"), "rot_axis_id"):
+        assert torch.equal(outs[0][key], outs[1][key]), key
+
+
+def test_caller_sets_the_axis_and_the_axis_rotates_the_reward():
+    env = make_rotation(randomization=RotationConfig().randomization.__class__(enabled=False))
+    td = env.reset(env.reset().set("rot_axis_id", torch.tensor([0, 1, 4, 5])))
+    torch.testing.assert_close(td["rot_axis"], AXES[[0, 1, 4, 5]])
+    with pytest.raises(ValueError, match="rot_axis_id"):
+        env.reset(td.set("rot_axis_id", torch.tensor([0, 1, 9, 2])))
+
+
+def test_drop_terminates_and_episode_length_truncates():
+    env = make_rotation(episode_length=2)
+    td = env.reset()
+    env.sim.data.qpos[0, 18] = 0.3  # world 0's object falls far below the palm
+    td["action"] = torch.zeros(N, 16)
+    out = env.step(td)["next"]
+    assert out["terminated"][0].item() and out["done"][0].item()
+    out = env.step(out.set("action", torch.zeros(N, 16)))["next"]
+    assert out["truncated"][1:].all()
+
+
+def test_faults_are_counted_reset_and_truncate():
+    env = make_rotation()
+    td = env.reset()
+    start = env._init_qpos.clone()
+    env.sim.data.qvel[2, 5] = float("nan")
+    out = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    assert out["info", "sim_faults"][:, 0].tolist() == [0, 0, 1, 0]
+    assert out["truncated"][2].item() and not out["terminated"][2].item()
+    assert env.fault_count.item() == 1
+    assert torch.isfinite(env.sim.data.qvel).all()
+    torch.testing.assert_close(env.sim.data.qpos[2], start[2])  # back at the episode start
+    assert out["reward"][2].item() == 0.0
+
+
+def test_collector_with_transforms():
+    env = TransformedEnv(make_rotation(), StepCounter())
+    env.append_transform(RewardSum())
+    env.append_transform(CatFrames(N=3, dim=-1, in_keys=["joint_pos"], out_keys=[("history", "joint_pos")]))
+    collector = Collector(env, policy=None, frames_per_batch=N * 4, total_frames=N * 8)
+    batches = list(collector)
+    collector.shutdown()
+    assert len(batches) == 2
+    b = batches[-1]
+    assert b["next", "history", "joint_pos"].shape == (N, 4, 48)
+    assert b["next", "step_count"].max() >= 4
+    assert "episode_reward" in b["next"].keys()
+
+
+@pytest.mark.parametrize("protocol", ["so3", "single", "multi"])
+def test_goal_protocols(protocol):
+    gen = torch.Generator().manual_seed(0)
+    q = sample_goal_rotation(protocol, 512, gen, AXES)
+    torch.testing.assert_close(q.norm(dim=-1), torch.ones(512))
+    angle = quat_to_axis_angle(q).norm(dim=-1)
+    if protocol == "single":
+        ok = torch.isclose(angle, torch.tensor(math.pi / 2), atol=1e-4) | torch.isclose(angle, torch.tensor(math.pi), atol=1e-4)
+        assert ok.all()
+    elif protocol == "multi":
+        # two perpendicular quarter turns compose to a 2π/3 rotation
+        torch.testing.assert_close(angle, torch.full((512,), 2 * math.pi / 3), atol=1e-4, rtol=0)
+    else:
+        # uniform on SO(3): the angle has density (1 - cos θ) / π, mean π/2 + 2/π
+        assert abs(angle.mean().item() - (math.pi / 2 + 2 / math.pi)) < 0.06
+
+
+def test_reorient_reward_success_and_noise():
+    env = ReorientEnv(ReorientConfig(num_worlds=N, scene=SCENE, goal="single", success_threshold=3.0))
+    td = env.rollout(2, break_when_any_done=False)
+    nxt = td["next"]
+    d = quat_distance(nxt["object_quat"], nxt["goal_quat"])
+    torch.testing.assert_close(nxt["goal_distance"][..., 0], d, atol=1e-5, rtol=0)
+    torch.testing.assert_close(nxt["info", "distance_reward"][..., 0], 1.0 / (d + 0.1), atol=1e-4, rtol=1e-4)
+    assert torch.equal(nxt["success"][..., 0], d < 3.0)
+    noise = quat_distance(nxt["object_quat"], nxt["object_quat_obs"])
+    assert (noise > 0).all() and noise.mean() < 0.3
+    assert ((nxt["object_pos"] - nxt["object_pos_obs"]).abs().max() < 0.05)

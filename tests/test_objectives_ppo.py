@@ -1,0 +1,93 @@
+"""PPO learns (not just runs): a batched 2-D point-reaching toy env through the shared loop."""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase, RewardSum, StepCounter, TransformedEnv
+
+from dexhier.modules.skill_ppo import make_skill_ppo_actor
+from dexhier.objectives import LoopConfig, PPOConfig, PPOLearner, StageParts, train
+from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
+
+
+class PointReach(EnvBase):
+    """``[N]`` points in the plane move by 0.1·a toward a goal; reward −‖p − g‖; 20 steps."""
+
+    def __init__(self, num_worlds: int, *, horizon: int = 20):
+        super().__init__(batch_size=torch.Size([num_worlds]), device="cpu")
+        self.horizon = horizon
+        self.observation_spec = Composite(obs=Unbounded(shape=(num_worlds, 4)), shape=(num_worlds,))
+        self.action_spec = Bounded(-1.0, 1.0, shape=(num_worlds, 2))
+        self.reward_spec = Unbounded(shape=(num_worlds, 1))
+        self._gen = torch.Generator().manual_seed(0)
+        self.pos = torch.zeros(num_worlds, 2)
+        self.goal = torch.zeros(num_worlds, 2)
+        self.t = torch.zeros(num_worlds, dtype=torch.long)
+
+    def _obs(self):
+        return torch.cat([self.pos, self.goal], -1)
+
+    def _reset(self, td=None, **kw):
+        mask = td.get("_reset").reshape(-1) if td is not None and "_reset" in td.keys() else torch.ones(self.batch_size, dtype=torch.bool)
+        n = self.batch_size[0]
+        self.pos = torch.where(mask[:, None], torch.rand(n, 2, generator=self._gen) * 2 - 1, self.pos)
+        self.goal = torch.where(mask[:, None], torch.rand(n, 2, generator=self._gen) * 2 - 1, self.goal)
+        self.t = torch.where(mask, 0, self.t)
+        z = torch.zeros(n, 1, dtype=torch.bool)
+        return TensorDict({"obs": self._obs(), "done": z, "terminated": z.clone(), "truncated": z.clone()}, self.batch_size)
+
+    def _step(self, td):
+        self.pos = (self.pos + 0.1 * td.get("action").clamp(-1, 1)).clamp(-1.5, 1.5)
+        self.t = self.t + 1
+        truncated = (self.t >= self.horizon)[:, None]
+        reward = -(self.pos - self.goal).norm(dim=-1, keepdim=True)
+        return TensorDict({"obs": self._obs(), "reward": reward, "done": truncated.clone(),
+                           "terminated": torch.zeros_like(truncated), "truncated": truncated}, self.batch_size)
+
+    def _set_seed(self, seed):
+        self._gen.manual_seed(int(seed or 0))
+
+
+def _parts(num_worlds: int, horizon: int, cfg: PPOConfig) -> StageParts:
+    env = TransformedEnv(PointReach(num_worlds), RewardSum())
+    env.append_transform(StepCounter())
+    net = nn.Sequential(nn.Linear(4, 64), nn.Tanh(), nn.Linear(64, 2))
+    actor = make_skill_ppo_actor(TensorDictModule(net, in_keys=["obs"], out_keys=[("skill", "action")]),
+                                 action_dim=2, init_std=0.5)
+    critic_net = nn.Sequential(nn.Linear(4, 64), nn.Tanh(), nn.Linear(64, 1))
+    from torchrl.modules import ValueOperator
+
+    critic = ValueOperator(critic_net, in_keys=["obs"])
+    learner = PPOLearner(actor, critic, config=cfg, frames_per_batch=num_worlds * horizon, device="cpu")
+    return StageParts(env=env, policy=actor, learner=learner, modules={"actor": actor, "critic": critic})
+
+
+def test_ppo_reward_rises_on_point_reaching(tmp_path):
+    torch.manual_seed(0)
+    cfg = PPOConfig(lr=3e-3, minibatch_size=256, epochs=4, critic_coeff=1.0, lr_max=1e-2)
+    parts = _parts(64, 16, cfg)
+    loop = LoopConfig(total_frames=64 * 16 * 40, frames_per_batch=64 * 16, checkpoint_every=40,
+                      out_dir=str(tmp_path), progress=False)
+    result = train(parts, loop)
+    rewards = [row["reward"] for row in result.curve]
+    first, last = sum(rewards[:5]) / 5, sum(rewards[-5:]) / 5
+    # A random policy drifts (~ -0.85 per step); a learnt one closes most of the distance.
+    assert last > first + 0.3, (first, last)
+    assert last > -0.45, rewards[-5:]
+    assert all(row["grad_norm"] >= 0 for row in result.curve)
+    assert (tmp_path / "latest.pt").exists() and (tmp_path / "curve.csv").exists()
+
+
+def test_adaptive_kl_schedule_rules():
+    opt = torch.optim.Adam([nn.Parameter(torch.zeros(1))], lr=torch.tensor(5e-3))
+    sched = AdaptiveKLLearningRate(opt, lr=5e-3, target_kl=0.02, lr_min=1e-4, lr_max=1e-2)
+    assert torch.isclose(sched.step(torch.tensor(0.05)), torch.tensor(5e-3 / 1.5))  # > 2x target
+    assert torch.isclose(sched.step(torch.tensor(0.02)), torch.tensor(5e-3 / 1.5))  # in band: kept
+    assert torch.isclose(sched.step(torch.tensor(0.001)), torch.tensor(5e-3))  # < target / 2
+    for _ in range(10):
+        sched.step(torch.tensor(0.0))
+    assert float(opt.param_groups[0]["lr"]) == 1e-2  # clamped at lr_max

@@ -1,0 +1,158 @@
+"""Batched MuJoCo Warp simulation: parity with classic MuJoCo, resets, faults, randomization."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache
+from dexhier.envs.randomization import DomainRandomizer, RandomizationConfig
+from dexhier.envs.scene import SceneConfig, build_scene
+from dexhier.envs.sim import BatchedSim, SimConfig
+
+N = 6
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(SceneConfig(objects=("tennis_ball", "cylinder_square")))
+
+
+@pytest.fixture()
+def sim(scene):
+    return BatchedSim(scene, SimConfig(num_worlds=N))
+
+
+def _grasp_states(scene, sim) -> torch.Tensor:
+    cache = GraspCache.load(DEFAULT_CACHE)
+    qpos = sim.qpos0.expand(N, -1).clone()
+    for w in range(N):
+        g = cache.grasps[scene.variants[int(sim.variant_ids[w])].mesh_name][w]
+        qpos[w, :16] = torch.as_tensor(g[:16])
+        qpos[w, 16:23] = torch.as_tensor(g[16:])
+    return qpos
+
+
+def test_parity_with_classic_mujoco(scene, sim):
+    """12 substeps (0.1 s) of a grasp with moving targets match mj_step within 1e-3 rad / 1 mm."""
+    qpos = _grasp_states(scene, sim)
+    target = qpos[:, :16] + 0.08  # the fingers squeeze: joints move ~0.05 rad in 0.1 s
+    sim.reset_worlds(torch.ones(N, dtype=torch.bool), qpos, target)
+    for _ in range(2):
+        sim.physics_step()
+    w = 1  # a world holding variant 1
+    mjm = scene.mjm
+    rows = scene.variant_rows
+    for name, kind in (("geom_dataid", "geom"), ("geom_size", "geom"), ("geom_aabb", "geom"), ("geom_rbound", "geom"),
+                       ("geom_pos", "geom"), ("geom_quat", "geom"), ("body_mass", "body"), ("body_inertia", "body"),
+                       ("body_ipos", "body"), ("body_iquat", "body")):
+        idx = scene.object_geom if kind == "geom" else scene.object_body
+        getattr(mjm, name)[idx] = rows[name][int(sim.variant_ids[w])]
+    d = mujoco.MjData(mjm)
+    d.qpos[:] = qpos[w].double().numpy()
+    d.ctrl[:] = target[w].double().numpy()
+    for _ in range(12):
+        mujoco.mj_step(mjm, d)
+    ours = sim.data.qpos[w].double().numpy()
+    assert np.abs(d.qpos[:16] - qpos[w, :16].numpy()).max() > 0.02  # the test sees real motion
+    np.testing.assert_allclose(ours[:16], d.qpos[:16], atol=1e-3)
+    np.testing.assert_allclose(ours[16:19], d.qpos[16:19], atol=1e-3)
+
+
+def test_masked_reset_touches_only_masked_worlds(scene, sim):
+    qpos = _grasp_states(scene, sim)
+    sim.reset_worlds(torch.ones(N, dtype=torch.bool), qpos, qpos[:, :16])
+    sim.physics_step()
+    before = {k: getattr(sim.data, k).clone() for k in ("qpos", "qvel", "ctrl")}
+    mask = torch.tensor([True, False, True, False, False, False])
+    new = qpos.clone()
+    new[:, 16:19] += 0.01
+    sim.reset_worlds(mask, new, new[:, :16])
+    for k, v in before.items():
+        assert torch.equal(getattr(sim.data, k)[~mask], v[~mask]), k
+    assert torch.equal(sim.data.qpos[mask], new[mask])
+    assert (sim.data.qvel[mask] == 0).all()
+
+
+def test_faults_are_detected(scene, sim):
+    assert not sim.faults().any()
+    sim.data.qvel[2, 3] = float("nan")
+    sim.data.overflow[4] = 1  # NEFC overflow bit
+    assert sim.faults().tolist() == [False, False, True, False, True, False]
+    sim.data.overflow[4] = 1 << 12  # a solver iteration limit is not a fault
+    sim.data.qvel[2, 3] = 0.0
+    assert not sim.faults()[4]
+
+
+def test_constants_match_mj_setconst(scene, sim):
+    b = scene.object_body
+    sim.model.body_mass[:, b] = torch.linspace(0.02, 0.2, N)
+    sim.model.body_inertia[:, b] *= 2.0
+    sim.refresh_object_constants()
+    mjm = scene.mjm
+    for w in (0, N - 1):
+        for name, kind in (("geom_dataid", "geom"), ("geom_size", "geom"), ("geom_pos", "geom"), ("geom_quat", "geom"),
+                           ("body_ipos", "body"), ("body_iquat", "body")):
+            idx = scene.object_geom if kind == "geom" else b
+            getattr(mjm, name)[idx] = scene.variant_rows[name][int(sim.variant_ids[w])]
+        mjm.body_mass[b] = float(sim.model.body_mass[w, b])
+        mjm.body_inertia[b] = sim.model.body_inertia[w, b].double().numpy()
+        mujoco.mj_setConst(mjm, mujoco.MjData(mjm))
+        np.testing.assert_allclose(sim.model.body_invweight0[w, b].numpy(), mjm.body_invweight0[b], rtol=1e-4)
+        dof = scene.object_dof
+        np.testing.assert_allclose(sim.model.dof_invweight0[w, dof:dof + 6].numpy(), mjm.dof_invweight0[dof:dof + 6], rtol=1e-4)
+        np.testing.assert_allclose(sim.model.body_subtreemass[w, [0, b]].numpy(), mjm.body_subtreemass[[0, b]], rtol=1e-5)
+
+
+def test_randomization_ranges_and_mask(scene, sim):
+    cfg = RandomizationConfig()
+    dr = DomainRandomizer(sim, cfg, control_dt=0.05)
+    b = scene.object_body
+    nominal_mass = sim.model.body_mass[:, b].clone()
+    mask = torch.tensor([True, True, False, True, False, True])
+    dr.randomize(mask, torch.Generator().manual_seed(0))
+    m = sim.model
+    assert torch.equal(m.body_mass[~mask, b], nominal_mass[~mask])
+    mass = m.body_mass[mask, b]
+    assert ((mass >= 0.01) & (mass <= 0.25)).all()
+    fr = m.geom_friction[mask, :, 0]
+    assert ((fr >= 0.3) & (fr <= 3.0)).all() and (fr == fr[:, :1]).all()
+    kp = m.actuator_gainprm[mask, :, 0]
+    assert ((kp >= 2.9) & (kp <= 3.1)).all()
+    assert torch.equal(m.actuator_biasprm[mask, :, 1], -kp)
+    kd = -m.actuator_biasprm[mask, :, 2]
+    assert ((kd >= 0.09) & (kd <= 0.11)).all()
+    com = m.body_ipos[mask, b] - sim.nominal["body_ipos"][mask, b]
+    assert (com.abs() <= 0.01 + 1e-7).all()
+    assert torch.allclose(dr.priv[mask, 0], mass)
+    with pytest.raises(ValueError, match="mass"):
+        RandomizationConfig(mass=(0.3, 0.1))
+
+
+def test_pushes_scale_with_mass_and_decay(scene, sim):
+    dr = DomainRandomizer(sim, RandomizationConfig(push_prob=1.0), control_dt=0.05)
+    dr.push(torch.Generator().manual_seed(0))
+    f = sim.data.xfrc_applied[:, scene.object_body, :3]
+    assert (f.abs() > 0).any() and torch.equal(f, dr.push_force)
+    dr2 = DomainRandomizer(sim, RandomizationConfig(push_prob=0.0, push_decay=0.9), control_dt=0.08)
+    assert dr2._decay == pytest.approx(0.9)
+
+
+def test_views_cannot_be_rebound(sim):
+    with pytest.raises(AttributeError, match="cannot rebind"):
+        sim.data.qpos = torch.zeros(N, 23)
+    with pytest.raises(ValueError, match="CUDA"):
+        SimConfig(device="cpu", use_graph=True)
+    with pytest.raises(ValueError, match="variant_ids"):
+        BatchedSim(sim.scene, SimConfig(num_worlds=2), variant_ids=np.array([0, 99]))
+
+
+def test_fingertip_contacts_from_the_contact_list(scene, sim):
+    qpos = _grasp_states(scene, sim)
+    sim.reset_worlds(torch.ones(N, dtype=torch.bool), qpos, qpos[:, :16])
+    sim.physics_step()
+    touching = sim.geom_contacts(torch.as_tensor(scene.fingertip_geoms), scene.object_geom, max_dist=1e-3)
+    assert touching.shape == (N, 4)
+    assert (touching.sum(-1) >= 1).float().mean() >= 0.5  # cached grasps touch the object
