@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
@@ -66,18 +67,19 @@ def _parts(num_worlds: int, horizon: int, cfg: PPOConfig) -> StageParts:
     return StageParts(env=env, policy=actor, learner=learner, modules={"actor": actor, "critic": critic})
 
 
-def test_ppo_reward_rises_on_point_reaching(tmp_path):
-    torch.manual_seed(0)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ppo_reward_rises_on_point_reaching(tmp_path, seed):
+    torch.manual_seed(seed)
     cfg = PPOConfig(lr=3e-3, minibatch_size=256, epochs=4, critic_coeff=1.0, lr_max=1e-2)
     parts = _parts(64, 16, cfg)
-    loop = LoopConfig(total_frames=64 * 16 * 40, frames_per_batch=64 * 16, checkpoint_every=40,
-                      out_dir=str(tmp_path), progress=False)
+    loop = LoopConfig(total_frames=64 * 16 * 60, frames_per_batch=64 * 16, checkpoint_every=60,
+                      out_dir=str(tmp_path), seed=seed, progress=False)
     result = train(parts, loop)
     rewards = [row["reward"] for row in result.curve]
     first, last = sum(rewards[:5]) / 5, sum(rewards[-5:]) / 5
     # A random policy drifts (~ -0.85 per step); a learnt one closes most of the distance.
     assert last > first + 0.3, (first, last)
-    assert last > -0.45, rewards[-5:]
+    assert last > -0.4, (first, rewards[-5:])
     assert all(row["grad_norm"] >= 0 for row in result.curve)
     assert (tmp_path / "latest.pt").exists() and (tmp_path / "curve.csv").exists()
 
@@ -90,4 +92,4 @@ def test_adaptive_kl_schedule_rules():
     assert torch.isclose(sched.step(torch.tensor(0.001)), torch.tensor(5e-3))  # < target / 2
     for _ in range(10):
         sched.step(torch.tensor(0.0))
-    assert float(opt.param_groups[0]["lr"]) == 1e-2  # clamped at lr_max
+    assert float(opt.param_groups[0]["lr"]) == pytest.approx(1e-2)  # clamped at lr_max
