@@ -1,0 +1,60 @@
+"""Build the in-hand envs from plain option mappings (the ``env:`` section of a stage config).
+
+Example:
+    >>> cfg = make_env_config("rotation", {"num_worlds": 4, "scene": {"objects": ["tennis_ball"]}},
+    ...                       device="cpu", seed=0)
+    >>> cfg.num_worlds, cfg.scene.objects
+    (4, ('tennis_ball',))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from collections.abc import Mapping
+
+from dexhier.envs import ENV_REGISTRY, RandomizationConfig, SceneConfig
+from dexhier.envs.config import InHandConfig
+from dexhier.objectives.config_utils import dataclass_from, plain
+
+
+def env_supports_depth(config_cls: type) -> bool:
+    """Whether the env config has the ``depth`` switch (rendered ``"depth"`` observations)."""
+    return "depth" in {f.name for f in dataclasses.fields(config_cls)}
+
+
+def make_env_config(task: str, options: Mapping | None, *, device: str, seed: int) -> InHandConfig:
+    """The env config of ``task`` ("rotation" or "reorient") from ``options``.
+
+    ``options`` takes every field of the task's config; ``scene`` and ``randomization`` are
+    nested mappings. ``depth: true`` requires an env with depth rendering (raises otherwise).
+    """
+    if task not in ENV_REGISTRY:
+        raise ValueError(f"env task={task!r}; choose one of {sorted(ENV_REGISTRY)}")
+    _, cfg_cls = ENV_REGISTRY[task]
+    opts = dict(plain(options) or {})
+    scene = dataclass_from(SceneConfig, opts.pop("scene", None))
+    randomization = dataclass_from(RandomizationConfig, opts.pop("randomization", None))
+    depth = bool(opts.pop("depth", False))
+    extra = {}
+    if depth:
+        if not env_supports_depth(cfg_cls):
+            raise NotImplementedError(f"env.depth=true but {cfg_cls.__name__} has no depth option yet; "
+                                      "set env.depth=false (stages that need depth then see blank frames)")
+        extra["depth"] = True
+    return dataclass_from(cfg_cls, opts, scene=scene, randomization=randomization, device=device, seed=seed, **extra)
+
+
+def make_env(task: str, options: Mapping | None, *, device: str, seed: int):
+    """The env of ``task`` built from ``options`` (see :func:`make_env_config`)."""
+    env_cls, _ = ENV_REGISTRY[task]
+    return env_cls(make_env_config(task, options, device=device, seed=seed))
+
+
+def needs_blank_depth(options: Mapping | None, *, consumer: str) -> bool:
+    """True (with a warning) when ``consumer`` needs depth but the env config renders none."""
+    if bool((plain(options) or {}).get("depth", False)):
+        return False
+    warnings.warn(f"{consumer} reads 'depth' but env.depth=false: it sees blank (all-zero) depth frames. "
+                  "Set env.depth=true for real training.", stacklevel=2)
+    return True

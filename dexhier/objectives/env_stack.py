@@ -1,0 +1,92 @@
+"""The TorchRL transform stack every stage puts on the in-hand env (one place, one order).
+
+Order: joint scaling (``ObservationNorm``: joint positions and PD targets mapped to [-1, 1] by
+the joint limits, as HORA feeds them) → ``CatFrames`` histories → ``InitTracker`` →
+``StepCounter`` → ``RewardSum`` → optional blank depth → optional estimate-divergence reset →
+the modules' primers (recurrent windows).
+
+Keys added (batch ``[N]``): ``("history", "joint_pos")`` / ``("history", "joint_target")``
+[N, joint_history, 16]; with ``object_history`` > 0 also ``("history", "object_pos_obs")`` [N,
+K, 3] and ``("history", "object_quat_obs")`` [N, K, 4]; ``"is_init"``, ``"step_count"``,
+``"episode_reward"``; ``"depth"`` [N, 1, H, W] zeros when ``blank_depth`` is set.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torchrl.data import Unbounded
+from torchrl.envs import (
+    CatFrames,
+    Compose,
+    InitTracker,
+    ObservationNorm,
+    RewardSum,
+    StepCounter,
+    TensorDictPrimer,
+    Transform,
+    TransformedEnv,
+    UnsqueezeTransform,
+)
+
+from dexhier.modules import keys
+
+
+@dataclass
+class EnvStackConfig:
+    """What the stack adds.
+
+    Args:
+        joint_history: CatFrames length of joint positions/targets (teacher 3, student 30).
+        object_history: CatFrames length of the noisy object pose (planner 6; 0 = none).
+        scale_joints: map joint positions and targets to [-1, 1] by the joint limits.
+        blank_depth: (H, W) of all-zero depth frames to add when the env renders none.
+    """
+
+    joint_history: int = 3
+    object_history: int = 0
+    scale_joints: bool = True
+    blank_depth: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        if self.joint_history < 1 or self.object_history < 0:
+            raise ValueError(f"joint_history must be >= 1 and object_history >= 0, got "
+                             f"{self.joint_history}, {self.object_history}")
+
+
+def _blank_depth(env, hw: tuple[int, int]) -> TensorDictPrimer:
+    # A primer sets the key at reset and carries it over at every step: constant zeros.
+    spec = Unbounded(shape=(1, *hw), device=env.device)
+    return TensorDictPrimer({keys.DEPTH: spec}, default_value=0.0, expand_specs=True)
+
+
+def _history(in_keys: list, steps: int) -> list[Transform]:
+    # CatFrames concatenates along an existing dim: give each frame a time dim of 1 first.
+    out_keys = [keys.history_key(k) for k in in_keys]
+    return [UnsqueezeTransform(dim=-2, in_keys=in_keys, out_keys=out_keys),
+            CatFrames(N=steps, dim=-2, in_keys=out_keys, out_keys=out_keys)]
+
+
+def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = ()) -> TransformedEnv:
+    """Wrap ``env`` (an ``InHandEnv``) in the stack; ``extra`` transforms (primers, …) go last."""
+    joints = [keys.JOINT_POS, keys.JOINT_TARGET]
+    transforms: list[Transform] = []
+    if config.scale_joints:
+        lo, hi = env.joint_lo, env.joint_hi
+        transforms.append(ObservationNorm(loc=(hi + lo) / 2, scale=(hi - lo) / 2, in_keys=joints,
+                                          standard_normal=True))
+    transforms += _history(joints, config.joint_history)
+    if config.object_history:
+        transforms += _history([keys.OBJECT_POS_OBS, keys.OBJECT_QUAT_OBS], config.object_history)
+    transforms += [InitTracker(), StepCounter(), RewardSum()]
+    if config.blank_depth is not None:
+        transforms.append(_blank_depth(env, tuple(config.blank_depth)))
+    transforms += list(extra)
+    return TransformedEnv(env, Compose(*transforms))
+
+
+def zero_like_depth(num_worlds: int, hw: tuple[int, int], device: torch.device | str) -> torch.Tensor:
+    """A blank ``[N, 1, H, W]`` depth batch (tests, examples)."""
+    return torch.zeros(num_worlds, 1, *hw, device=device)

@@ -1,0 +1,15 @@
+# @package _global_
+# CPU smoke: 4 worlds, 8-step horizon, 3 iterations, small networks (~1 min on 2 cores).
+device: cpu
+total_frames: 96
+horizon: 8
+checkpoint_every: 2
+env:
+  num_worlds: 4
+model:
+  teacher:
+    extrinsics_hidden: [32, 16]
+    actor_hidden: [64, 64]
+ppo:
+  epochs: 2
+  minibatch_size: 16

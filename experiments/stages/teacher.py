@@ -1,0 +1,32 @@
+"""Stage 0a: the privileged teacher skill, PPO on the rotation env (HORA's stage 1).
+
+Config sections: ``env`` (rotation env options), ``stack`` (``joint_history``),
+``model.teacher`` (``TeacherConfig`` fields + ``init_std``), ``ppo`` (``PPOConfig``).
+Saved modules: ``skill`` (the deterministic teacher, what later stages load), ``actor``,
+``critic``.
+"""
+
+from __future__ import annotations
+
+import torch
+from omegaconf import DictConfig
+
+from dexhier.modules import make_skill_ppo_actor, make_teacher_critic, make_teacher_skill
+from dexhier.objectives import PPOConfig, PPOLearner, StageParts
+from dexhier.objectives.config_utils import dataclass_from
+from dexhier.objectives.env_factory import make_env
+from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from stages.skills import teacher_config
+
+
+def build_teacher_stage(cfg: DictConfig, device: torch.device) -> StageParts:
+    env = make_env("rotation", cfg.env, device=str(device), seed=int(cfg.seed))
+    env = make_env_stack(env, dataclass_from(EnvStackConfig, cfg.stack))
+    net_cfg = teacher_config(cfg.model.teacher)
+    skill = make_teacher_skill(net_cfg)
+    actor = make_skill_ppo_actor(skill, init_std=float(cfg.model.teacher.init_std)).to(device)
+    critic = make_teacher_critic(net_cfg).to(device)
+    ppo = dataclass_from(PPOConfig, cfg.ppo)
+    learner = PPOLearner(actor, critic, config=ppo, frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon),
+                         device=device)  # fmt: skip
+    return StageParts(env=env, policy=actor, learner=learner, modules={"skill": skill, "actor": actor, "critic": critic})

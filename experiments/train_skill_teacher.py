@@ -1,0 +1,23 @@
+"""Stage 0a: train the privileged rotation-skill teacher with PPO.
+
+    python experiments/train_skill_teacher.py                       # smoke preset (CPU)
+    python experiments/train_skill_teacher.py preset=full out_dir=runs/teacher max_minutes=9
+    python experiments/train_skill_teacher.py preset=full resume=auto out_dir=runs/teacher
+"""
+
+from __future__ import annotations
+
+import hydra
+from omegaconf import DictConfig
+
+from stages.runner import run_stage
+from stages.teacher import build_teacher_stage
+
+
+@hydra.main(config_path="configs/train_skill_teacher", config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_stage(cfg, build_teacher_stage)
+
+
+if __name__ == "__main__":
+    main()
