@@ -76,12 +76,17 @@ def bench_cpu_mujoco(env: RotationEnv, *, nstep: int, nbatch: int) -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
-    p.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 16384])
+    p.add_argument("--worlds", type=int, nargs="+", default=None,
+                   help="world counts (default: 1024 4096 16384 on CUDA, 8 32 on the CPU)")
     p.add_argument("--grasp-cache", default="default", help="'default', a path, or 'none'")
     p.add_argument("--quick", action="store_true", help="few iterations (sanity run)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
     warmup, iters = (1, 2) if args.quick else (10, 50)
+    if args.worlds is None:
+        args.worlds = [1024, 4096, 16384] if args.device.startswith("cuda") else [8, 32]
+        if args.device == "cpu":
+            warmup, iters = 2, 5
     rows = []
     for n in args.worlds:
         cache = None if args.grasp_cache == "none" else args.grasp_cache

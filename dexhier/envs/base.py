@@ -19,6 +19,7 @@ from torchrl.envs import EnvBase
 
 from dexhier.envs.allegro import JOINT_RANGES, NUM_JOINTS
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
+from dexhier.envs.depth import EnvDepthCamera
 from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler
 from dexhier.envs.metrics import METRIC_NAMES, SubstepMetrics
 from dexhier.envs.randomization import DomainRandomizer
@@ -35,7 +36,8 @@ class InHandEnv(EnvBase):
     Observation keys (batch ``[N]``): ``joint_pos`` (16, noisy measurement), ``joint_target``
     (16, PD targets in force), ``object_pos`` (3), ``object_quat`` (4, wxyz, ground truth),
     ``object_pos_obs`` / ``object_quat_obs`` (noisy), ``priv_info`` (9), ``success`` (1),
-    ``("info", name)`` per reward term and metric (1 each) and ``("info", "sim_faults")``.
+    ``("info", name)`` per reward term and metric (1 each), ``("info", "sim_faults")`` and,
+    with ``depth=True``, ``depth`` (1×H×W, metres, 0 = background; hand pixels are background).
     Action: ``action`` (16) in [-1, 1]; targets += action * action_scale, clamped to limits.
     """
 
@@ -77,6 +79,7 @@ class InHandEnv(EnvBase):
         self._terms = z(len(self._reward_terms))
         self._obs = {k: z(w) for k, w in (("joint_pos", 16), ("object_pos_obs", 3), ("object_quat_obs", 4))}
         self.fault_count = torch.zeros((), dtype=torch.long, device=dev)
+        self.camera = EnvDepthCamera(self.sim, cfg, self._gen) if cfg.depth else None
         self._make_spec()
         self._run_reset = self.sim.capture(self._reset_masked, (self._gen,))
         self._run_step = self.sim.capture(self._control_step, (self._gen,))
@@ -103,6 +106,9 @@ class InHandEnv(EnvBase):
             "success": Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device),
             "info": Composite(info, shape=n, device=self.device),
         }
+        if self.camera is not None:
+            cam = self.config.depth_renderer.camera
+            obs["depth"] = Unbounded(shape=(*n, 1, cam.height, cam.width), device=self.device)
         obs.update(self._task_specs())
         self.observation_spec = Composite(obs, shape=n, device=self.device)
         self.action_spec = Bounded(-1.0, 1.0, shape=(*n, 16), device=self.device)
@@ -124,6 +130,8 @@ class InHandEnv(EnvBase):
             buf.masked_fill_(mask, 0)
         self._terms.masked_fill_(mk, 0.0)
         self.metrics.values.masked_fill_(mk, 0.0)
+        if self.camera is not None:
+            self.camera.reset(mask)
         self._task_reset(mask)
         self._observe()
 
@@ -170,6 +178,8 @@ class InHandEnv(EnvBase):
         self._obs["object_pos_obs"].copy_(pos + cfg.object_pos_noise * torch.randn(pos.shape, generator=self._gen, device=self.device))
         rotvec = cfg.object_rot_noise * torch.randn(pos.shape, generator=self._gen, device=self.device)
         self._obs["object_quat_obs"].copy_(quat_multiply(axis_angle_to_quat(rotvec), quat))
+        if self.camera is not None:
+            self.camera.render()
 
     # -- TorchRL interface ----------------------------------------------------------------------------
     def _output(self) -> TensorDict:
@@ -188,6 +198,8 @@ class InHandEnv(EnvBase):
             "terminated": self._terminated[:, None], "truncated": self._truncated[:, None],
             "done": (self._terminated | self._truncated)[:, None],
         }
+        if self.camera is not None:
+            out["depth"] = self.camera.depth
         out.update(self._task_obs())
         # Clone: the buffers are overwritten by the next step, the collector keeps these.
         return TensorDict(out, batch_size=n, device=self.device).clone()

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from dexhier.envs.randomization import RandomizationConfig
 from dexhier.envs.scene import SceneConfig
+from dexhier.render import CameraConfig, DepthNoiseConfig, DepthRendererConfig
 
 # The canonical grasp (sim = hardware joint order) and where the object is released into it.
 # Found by a cross-entropy search that maximised the grasp-cache acceptance rate (HORA's checks,
@@ -13,6 +15,17 @@ from dexhier.envs.scene import SceneConfig
 CANONICAL_POSE = (0.03, 0.88, 0.83, 0.26, 0.02, 1.08, 0.45, 0.71, 0.36, 0.91, 0.68, 1.28,
                   1.02, 0.47, 1.40, 0.47)
 HAND_CENTRE = (-0.032, 0.024, 0.574)
+
+
+def _hora_crop_hfov(hfov_deg: float, crop: float = 0.5) -> float:
+    """Horizontal FOV of a centre crop keeping ``crop`` of the image width."""
+    return math.degrees(2.0 * math.atan(crop * math.tan(math.radians(hfov_deg) / 2.0)))
+
+
+# HORA's depth camera: 80 px wide with a horizontal FOV of U(70°, 76°), centre-cropped to 40 px.
+# We render the crop directly (64×64 by default), so its FOV is that of half the sensor width,
+# and aim it at the grasp (our objects sit lower in the hand than HORA's look-at point).
+HORA_DEPTH_CAMERA = CameraConfig(lookat=HAND_CENTRE, hfov_deg=(_hora_crop_hfov(70.0), _hora_crop_hfov(76.0)))
 
 
 @dataclass(frozen=True)
@@ -37,6 +50,10 @@ class InHandConfig:
         nconmax / njmax: MuJoCo Warp contact and constraint capacity per world.
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
         seed: seed of the env's generator (grasps, randomization, noise, tasks).
+        depth: render segmented object depth every step (adds the ``depth`` key).
+        depth_renderer: camera and renderer options (64×64, HORA's camera by default).
+        depth_noise: the depth noise model (all terms off by default).
+        depth_points: surface samples per object variant for the renderer.
     """
 
     num_worlds: int = 16
@@ -55,6 +72,10 @@ class InHandConfig:
     njmax: int = 192
     use_graph: bool | None = None
     seed: int = 0
+    depth: bool = False
+    depth_renderer: DepthRendererConfig = field(default_factory=lambda: DepthRendererConfig(camera=HORA_DEPTH_CAMERA))
+    depth_noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
+    depth_points: int = 1024
 
     def __post_init__(self) -> None:
         if self.num_worlds < 1:
@@ -66,5 +87,7 @@ class InHandConfig:
         for name in ("joint_noise", "object_pos_noise", "object_rot_noise", "drop_radius"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.depth_points < 16:
+            raise ValueError(f"depth_points must be >= 16, got {self.depth_points}")
         if self.drop_height >= self.scene.hand.base_pos[2] + 0.2:
             raise ValueError(f"drop_height {self.drop_height} is above the hand; every episode would end at once")

@@ -1,0 +1,67 @@
+"""The env's depth camera against a MuJoCo ray-cast of the same hand + object scene."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
+from dexhier.envs.scene import VARIANT_FIELDS
+from dexhier.render import DepthNoiseConfig, depth_metrics, raycast_depth
+
+N = 6
+# Convex shapes: their collision hull (what the ray cast sees) is the render mesh.
+SCENE = SceneConfig(objects=("tennis_ball", "cylinder_tall", "soft_cube"))
+
+
+@pytest.fixture(scope="module")
+def env() -> RotationEnv:
+    return RotationEnv(RotationConfig(num_worlds=N, scene=SCENE, depth=True))
+
+
+def _reference(env: RotationEnv, w: int, *, with_hand: bool = True) -> np.ndarray:
+    scene, sim = env.scene, env.sim
+    mjm = scene.mjm
+    v = int(sim.variant_ids[w])
+    for name, kind in VARIANT_FIELDS:
+        getattr(mjm, name)[scene.object_geom if kind == "geom" else scene.object_body] = scene.variant_rows[name][v]
+    mjm.geom_rgba[scene.hand_geoms, 3] = 1.0 if with_hand else 0.0  # mj_ray skips invisible geoms
+    d = mujoco.MjData(mjm)
+    d.qpos[:] = sim.data.qpos[w].double().numpy()
+    mujoco.mj_kinematics(mjm, d)
+    cam = env.camera.renderer.camera
+    return raycast_depth(mjm, d, cam_pos=cam.pos[w].numpy(), cam_rot=cam.rot[w].numpy(),
+                         intrinsics=cam.intrinsics[w].numpy(), height=64, width=64,
+                         object_geoms=[scene.object_geom])
+
+
+def test_depth_matches_ray_casting_with_finger_occlusion(env):
+    td = env.rollout(4, break_when_any_done=False)
+    depth = td["next", "depth"][:, -1, 0].numpy()
+    hidden = 0
+    for w in range(N):
+        ref = _reference(env, w)
+        m = depth_metrics(depth[w], ref)
+        assert m["ref_pixels"] > 100, "the object should be in view"
+        assert m["iou"] >= 0.95, (w, m)
+        assert m["median_abs_err_mm"] <= 2.0, (w, m)
+        hidden += int(((_reference(env, w, with_hand=False) > 0) & (ref == 0)).sum())
+    env.scene.mjm.geom_rgba[env.scene.hand_geoms, 3] = 1.0
+    assert hidden > 20, "some fingers must hide part of the object for this test to mean anything"
+
+
+def test_depth_spec_noise_and_reset(env):
+    check_env_specs(env)
+    noisy = RotationEnv(RotationConfig(num_worlds=2, scene=SCENE, depth=True,
+                                       depth_noise=DepthNoiseConfig(frame_failure_prob=1.0)))
+    td = noisy.reset()
+    assert td["depth"].shape == (2, 1, 64, 64)
+    assert (td["depth"] == 0).all()  # every frame failed
+    td = env.reset()
+    fov = env.camera.renderer.camera.hfov_deg.clone()
+    env.reset(td.set("_reset", torch.tensor([[True], [False]] * 3)))
+    new = env.camera.renderer.camera.hfov_deg
+    assert torch.equal(new[1::2], fov[1::2]) and not torch.equal(new[::2], fov[::2])
