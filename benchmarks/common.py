@@ -49,12 +49,13 @@ def time_per_call(fn: Callable[[], None], *, device: str, warmup: int, iters: in
     return statistics.median(samples)
 
 
-def write_result(name: str, device: str, rows: list[dict], out_dir: str | Path) -> Path:
-    """Writes ``<out_dir>/<name>-<card>-<date>.json`` in the DESIGN.md convention."""
+def write_result(name: str, device: str, rows: list[dict], out_dir: str | Path, *, tag: str = "") -> Path:
+    """Writes ``<out_dir>/<name>-<card>-<date>[-tag].json`` in the DESIGN.md convention."""
     card = device_name(device)
     now = _dt.datetime.now(_dt.timezone.utc)
     slug = re.sub(r"[^A-Za-z0-9]+", "-", card).strip("-").lower() or "cpu"
-    path = Path(out_dir) / f"{name}-{slug}-{now.date().isoformat()}.json"
+    suffix = f"-{tag}" if tag else ""
+    path = Path(out_dir) / f"{name}-{slug}-{now.date().isoformat()}{suffix}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     doc = {"benchmark": name, "device": card, "git": git_rev(), "date": now.isoformat(timespec="seconds"),
            "rows": rows}

@@ -2,8 +2,9 @@
 
 Per world count: the env (TorchRL ``step_and_maybe_reset`` with random actions, the whole
 control step in a CUDA graph), raw ``mujoco_warp.step`` ×6 of the same model captured as a
-graph from the same grasp states, and classic MuJoCo (``mujoco.rollout`` on every CPU core)
-on the same model and states. Writes ``benchmarks/results/env_throughput-<card>-<date>.json``.
+graph from the same grasp states with targets moving like the env's random actions (and, for
+reference, held still), the env's captured step alone, and classic MuJoCo (``mujoco.rollout``
+on every CPU core) on the same model and states. Writes ``benchmarks/results/env_throughput-<card>-<date>.json``.
 
     python benchmarks/env_throughput.py --device cuda --worlds 1024 4096 16384
     python benchmarks/env_throughput.py --device cpu --worlds 8 --quick
@@ -24,7 +25,7 @@ from mujoco import rollout
 sys.path.insert(0, str(Path(__file__).parent))
 from common import print_table, time_per_call, write_result  # noqa: E402
 
-from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
+from dexhier.envs import RotationConfig, RotationEnv, SceneConfig  # noqa: E402
 from dexhier.envs.sim import BatchedSim, SimConfig  # noqa: E402
 
 
@@ -41,11 +42,32 @@ def bench_env(env: RotationEnv, *, device: str, warmup: int, iters: int) -> floa
     return time_per_call(step, device=device, warmup=warmup, iters=iters)
 
 
-def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int) -> float:
+def bench_env_graph(env: RotationEnv, *, device: str, warmup: int, iters: int) -> float:
+    """The captured control step alone (no TorchRL step, no resets): where the env's time goes."""
+    env.reset()
+    env._action.uniform_(-1.0, 1.0)
+    return time_per_call(env._run_step, device=device, warmup=warmup, iters=iters)
+
+
+def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving: bool) -> float:
+    """Graph-captured ``mujoco_warp.step`` x6 from the env's states.
+
+    ``moving=False`` holds the targets still; ``moving=True`` moves them like the env's random
+    actions (target += U(-1, 1)/24, clamped), so the contact solver sees the same kind of work.
+    """
     sim = BatchedSim(env.scene, SimConfig(num_worlds=env.sim.config.num_worlds, device=device))
     sim.data.qpos.copy_(env.sim.data.qpos)
     sim.data.ctrl.copy_(env.sim.data.ctrl)
-    run = sim.capture(sim.physics_step)
+    gen = torch.Generator(device=device).manual_seed(0)
+    noise = torch.zeros_like(sim.data.ctrl)
+
+    def step():
+        if moving:
+            noise.uniform_(-1.0 / 24.0, 1.0 / 24.0, generator=gen)
+            sim.data.ctrl.copy_(torch.clamp(sim.data.ctrl + noise, env.joint_lo, env.joint_hi))
+        sim.physics_step()
+
+    run = sim.capture(step, (gen,))
     return time_per_call(run, device=device, warmup=warmup, iters=iters)
 
 
@@ -80,6 +102,9 @@ def main() -> None:
                    help="world counts (default: 1024 4096 16384 on CUDA, 8 32 on the CPU)")
     p.add_argument("--grasp-cache", default="default", help="'default', a path, or 'none'")
     p.add_argument("--quick", action="store_true", help="few iterations (sanity run)")
+    p.add_argument("--iterations", type=int, default=SceneConfig().iterations, help="solver iterations")
+    p.add_argument("--ls-iterations", type=int, default=SceneConfig().ls_iterations)
+    p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
     warmup, iters = (1, 2) if args.quick else (10, 50)
@@ -90,21 +115,28 @@ def main() -> None:
     rows = []
     for n in args.worlds:
         cache = None if args.grasp_cache == "none" else args.grasp_cache
-        env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache))
+        scene = SceneConfig(iterations=args.iterations, ls_iterations=args.ls_iterations)
+        env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache, scene=scene))
         t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
-        t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters)
+        t_graph = bench_env_graph(env, device=args.device, warmup=warmup, iters=iters)
+        t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True)
+        t_hold = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=False)
         cpu = bench_cpu_mujoco(env, nstep=60 if args.quick else 600, nbatch=min(n, 256))
         rows.append({
             "num_worlds": n,
+            "iterations": args.iterations,
+            "ls_iterations": args.ls_iterations,
             "env_control_steps_per_s": n / t_env,
             "raw_control_steps_per_s": n / t_raw,
             "overhead": 1.0 - t_raw / t_env,
             "cpu_mujoco_control_steps_per_s": cpu,
+            "env_graph_control_steps_per_s": n / t_graph,
+            "raw_hold_control_steps_per_s": n / t_hold,
             "sim_faults": int(env.fault_count.item()),
         })
         print_table(rows[-1:])
         del env
-    path = write_result("env_throughput", args.device, rows, args.out)
+    path = write_result("env_throughput", args.device, rows, args.out, tag=args.tag)
     print_table(rows)
     print(f"wrote {path}")
 

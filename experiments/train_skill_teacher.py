@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hydra
 from omegaconf import DictConfig
-
 from stages.runner import run_stage
 from stages.teacher import build_teacher_stage
 

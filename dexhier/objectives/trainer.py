@@ -62,6 +62,8 @@ class StageParts:
         learner: consumes each collected batch.
         modules: networks saved by name in every checkpoint (what later stages load).
         metrics: batch → logged statistics (default :func:`batch_metrics`).
+        extra: plain data stored in every checkpoint (e.g. the network specs later stages
+            rebuild the modules from).
     """
 
     env: EnvBase
@@ -69,6 +71,7 @@ class StageParts:
     learner: Learner
     modules: dict[str, nn.Module]
     metrics: Callable[[TensorDictBase], dict[str, torch.Tensor]] = batch_metrics
+    extra: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -138,7 +141,7 @@ def _state(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict
     return {
         "iteration": iteration, "frames": iteration * loop.frames_per_batch, "exact_resume": exact,
         "learner": parts.learner.state_dict(), "modules": {k: m.state_dict() for k, m in parts.modules.items()},
-        "curve": curve, "config": loop.config, "git": git_revision(),
+        "curve": curve, "config": loop.config, "git": git_revision(), "extra": parts.extra,
     }  # fmt: skip
 
 

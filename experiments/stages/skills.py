@@ -42,30 +42,44 @@ def build_skill(kind: str, options: Mapping | None) -> TensorDictModuleBase:
     raise ValueError(f"skill kind={kind!r}; choose one of {SKILL_KINDS}")
 
 
-def load_skill(kind: str, checkpoint: str | None, *, device: torch.device, allow_untrained: bool,
-               options: Mapping | None = None) -> TensorDictModuleBase:
-    """The frozen skill of a later stage.
+def skill_spec(kind: str, options: Mapping | None) -> dict:
+    """What a checkpoint stores to rebuild its ``"skill"`` module: kind and network options."""
+    if kind not in SKILL_KINDS:
+        raise ValueError(f"skill kind={kind!r}; choose one of {SKILL_KINDS}")
+    return {"kind": kind, "options": dict(plain(options) or {})}
+
+
+def load_skill(checkpoint: str | None, *, device: torch.device, allow_untrained: bool = False,
+               kind: str = "teacher", options: Mapping | None = None) -> tuple[TensorDictModuleBase, dict]:
+    """A skill network and its spec, from any checkpoint that stores one (module ``"skill"``).
+
+    Teacher (``train_skill_teacher``), student (``distill_skill``) and planner checkpoints all
+    carry ``extra["skill_spec"]``.
 
     Args:
-        kind: "teacher" (from ``train_skill_teacher``) or "student" (from ``distill_skill``).
-        checkpoint: path of that stage's checkpoint, or None.
+        checkpoint: path of the checkpoint, or None.
         device: where the network goes.
-        allow_untrained: with no checkpoint, build a random skill (smoke runs) with a warning;
-            otherwise a missing checkpoint raises.
-        options: network sizes when no checkpoint is given.
+        allow_untrained: with no checkpoint, build a random ``kind`` skill from ``options``
+            (smoke runs only) with a warning; otherwise a missing checkpoint raises.
     """
     if checkpoint is None:
         if not allow_untrained:
-            raise ValueError(f"skill.checkpoint is required (a {kind} checkpoint); set it, or "
+            raise ValueError(f"skill.checkpoint is required (a {kind} skill checkpoint); set it, or "
                              "skill.allow_untrained=true for a smoke run with a random skill")
         warnings.warn(f"skill.checkpoint=null: using an UNTRAINED random {kind} skill (smoke run only)", stacklevel=2)
-        return build_skill(kind, options).to(device)
+        spec = skill_spec(kind, options)
+        return build_skill(kind, options).to(device), spec
     state = load_checkpoint(checkpoint, map_location=device)
-    model = state["config"]["model"]
-    name, section = ("skill", "teacher") if kind == "teacher" else ("student", "student")
-    if name not in state["modules"]:
-        raise ValueError(f"{checkpoint} holds modules {sorted(state['modules'])}, not a {kind} skill "
-                         f"({name!r}); check skill.kind")
-    skill = build_skill(kind, model[section]).to(device)
-    skill.load_state_dict(state["modules"][name])
-    return skill
+    spec = state.get("extra", {}).get("skill_spec")
+    if spec is None or "skill" not in state["modules"]:
+        raise ValueError(f"{checkpoint} stores no skill (modules {sorted(state['modules'])}); "
+                         "pass a train_skill_teacher, distill_skill or train_planner checkpoint")
+    skill = build_skill(spec["kind"], spec["options"]).to(device)
+    skill.load_state_dict(state["modules"]["skill"])
+    return skill, spec
+
+
+def history_steps_of(spec: dict) -> int:
+    """Joint-history length the skill of ``spec`` reads (teacher 3, student 30 by default)."""
+    cfg = teacher_config(spec["options"]) if spec["kind"] == "teacher" else student_config(spec["options"])
+    return cfg.history_steps

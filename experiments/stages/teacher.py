@@ -16,7 +16,7 @@ from dexhier.objectives import PPOConfig, PPOLearner, StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.env_factory import make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
-from stages.skills import teacher_config
+from stages.skills import skill_spec, teacher_config
 
 
 def build_teacher_stage(cfg: DictConfig, device: torch.device) -> StageParts:
@@ -29,4 +29,5 @@ def build_teacher_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     ppo = dataclass_from(PPOConfig, cfg.ppo)
     learner = PPOLearner(actor, critic, config=ppo, frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon),
                          device=device)  # fmt: skip
-    return StageParts(env=env, policy=actor, learner=learner, modules={"skill": skill, "actor": actor, "critic": critic})
+    return StageParts(env=env, policy=actor, learner=learner, modules={"skill": skill, "actor": actor, "critic": critic},
+                      extra={"skill_spec": skill_spec("teacher", cfg.model.teacher)})

@@ -1,0 +1,79 @@
+"""Building the hierarchy (skill + planner [+ estimator]) and its env, shared by stage 1,
+stage 2 and evaluation.
+
+The env stack follows the skill: the joint history is as long as the skill reads (teacher 3,
+student 30), the planner gets 6 steps of noisy object pose, the student gets depth (blank,
+with a warning, when the env renders none), and the recurrent primers of every module are
+appended.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import torch
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl.envs import Transform
+
+from dexhier.modules import (
+    HierarchicalPolicy,
+    PlannerConfig,
+    PlannerStateSource,
+    StateEstimator,
+    make_planner_actor,
+)
+from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.objectives.env_factory import make_env, needs_blank_depth
+from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from stages.skills import history_steps_of
+
+BLANK_DEPTH_HW = (40, 40)
+
+
+def planner_config(options: Mapping | None) -> PlannerConfig:
+    return dataclass_from(PlannerConfig, options)
+
+
+def reorient_env(env_options: Mapping, *, device: torch.device, seed: int, joint_history: int,
+                 object_history: int, uses_depth: bool, consumer: str, extra: Sequence[Transform] = ()):
+    """The reorientation env with the shared stack (see the module docstring)."""
+    env = make_env("reorient", env_options, device=str(device), seed=seed)
+    blank = BLANK_DEPTH_HW if uses_depth and needs_blank_depth(env_options, consumer=consumer) else None
+    stack = EnvStackConfig(joint_history=joint_history, object_history=object_history, blank_depth=blank)
+    return make_env_stack(env, stack, extra=extra)
+
+
+def skill_primers(skill: TensorDictModuleBase) -> list[Transform]:
+    return [skill.make_tensordict_primer()] if hasattr(skill, "make_tensordict_primer") else []
+
+
+def hierarchy_env(env_options: Mapping, *, policy: HierarchicalPolicy, skill_spec: dict, device: torch.device,
+                  seed: int, extra: Sequence[Transform] = ()):
+    """The env for ``policy`` (primers of the planner, the skill and the estimator included)."""
+    primers = [policy.make_tensordict_primer(), *skill_primers(policy.skill)]
+    if policy.estimator is not None:
+        primers.append(policy.estimator.make_tensordict_primer())
+    joint_history = max(history_steps_of(skill_spec), policy.config.history_steps)
+    return reorient_env(env_options, device=device, seed=seed, joint_history=joint_history,
+                        object_history=policy.config.history_steps, uses_depth=skill_spec["kind"] == "student",
+                        consumer=f"the {skill_spec['kind']} skill", extra=[*primers, *extra])  # fmt: skip
+
+
+def make_hierarchy(planner_options: Mapping | None, skill: TensorDictModuleBase, *, device: torch.device,
+                   estimator: StateEstimator | None = None) -> HierarchicalPolicy:
+    """``HierarchicalPolicy`` over a fresh planner; with ``estimator`` the planner reads estimates."""
+    cfg = planner_config(planner_options)
+    source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
+    return HierarchicalPolicy(make_planner_actor(cfg), skill, config=cfg, state_source=source,
+                              estimator=estimator).to(device)
+
+
+def planner_critic(cfg: PlannerConfig) -> TensorDictSequential:
+    """The planner's critic, fed from the noisy state also on ``"next"`` (where GAE runs it)."""
+    from dexhier.modules import make_planner_critic
+
+    return TensorDictSequential(PlannerStateSource(source="noisy"), make_planner_critic(cfg))
+
+
+def spec_options(options: Mapping | None) -> dict:
+    return dict(plain(options) or {})

@@ -1,0 +1,32 @@
+"""Stage 1: the planner, PPO over the frozen skill on the reorientation env (noisy state).
+
+Config sections: ``env`` (reorient env), ``skill`` (``checkpoint``, ``kind`` and
+``allow_untrained`` for smoke runs, ``options`` for an untrained one), ``model.planner``
+(``PlannerConfig``: inputs, residual, feedback, entropy per head), ``ppo`` (its
+``entropy_coeff`` is replaced by the planner's per-head weights). Saved modules: ``planner``,
+``critic``, ``skill``; ``extra`` holds the specs stage 2 and ``evaluate`` rebuild them from.
+"""
+
+from __future__ import annotations
+
+import torch
+from omegaconf import DictConfig
+
+from dexhier.objectives import PPOConfig, PPOLearner, StageParts
+from dexhier.objectives.config_utils import dataclass_from
+from stages.hierarchy import hierarchy_env, make_hierarchy, planner_critic, spec_options
+from stages.skills import load_skill
+
+
+def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
+    skill, spec = load_skill(cfg.skill.checkpoint, device=device, allow_untrained=bool(cfg.skill.allow_untrained),
+                             kind=str(cfg.skill.kind), options=cfg.skill.options)  # fmt: skip
+    policy = make_hierarchy(cfg.model.planner, skill, device=device)
+    env = hierarchy_env(cfg.env, policy=policy, skill_spec=spec, device=device, seed=int(cfg.seed))
+    critic = planner_critic(policy.config).to(device)
+    ppo = dataclass_from(PPOConfig, cfg.ppo, entropy_coeff=policy.config.entropy_coeffs())
+    learner = PPOLearner(policy.planner, critic, config=ppo,
+                         frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon), device=device)  # fmt: skip
+    return StageParts(env=env, policy=policy, learner=learner,
+                      modules={"planner": policy.planner, "critic": critic, "skill": skill},
+                      extra={"skill_spec": spec, "planner_spec": spec_options(cfg.model.planner)})  # fmt: skip

@@ -1,0 +1,21 @@
+"""Stage 1: train the planner over the frozen skill (hierarchical PPO, noisy object state).
+
+    python experiments/train_planner.py                                   # smoke (random skill)
+    python experiments/train_planner.py preset=full skill.checkpoint=runs/distill_skill/latest.pt
+"""
+
+from __future__ import annotations
+
+import hydra
+from omegaconf import DictConfig
+from stages.planner import build_planner_stage
+from stages.runner import run_stage
+
+
+@hydra.main(config_path="configs/train_planner", config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_stage(cfg, build_planner_stage)
+
+
+if __name__ == "__main__":
+    main()
