@@ -1,0 +1,81 @@
+# The from-scratch baseline: flat PPO on the reorientation env.
+defaults:
+  - _self_
+  - preset: smoke
+
+stage: train_baseline
+run_name: null            # W&B / CSV run name (default: the stage name)
+wandb_project: dexhier
+seed: 0
+device: cpu
+out_dir: runs/${stage}
+resume: null              # null | auto | latest | path of a checkpoint (or its folder)
+logger: auto              # auto (wandb if installed, else csv) | wandb | csv | none
+total_frames: 2048        # env frames = worlds x steps
+horizon: 8                # control steps per world per iteration
+checkpoint_every: 2       # iterations per checkpoint segment (see dexhier.objectives.trainer)
+log_every: 1
+max_minutes: null         # wall-clock budget: checkpoint and stop when spent
+progress: true
+exploration: random
+crash_after_iteration: null   # testing aid: hard-exit after this iteration
+
+env:
+  num_worlds: 4
+  episode_length: 400
+  grasp_cache: default
+  joint_noise: 0.02
+  object_pos_noise: 0.005   # sigma_p (m), the paper's stage 1
+  object_rot_noise: 0.05    # sigma_r (rad)
+  goal: so3                 # so3 | single | multi
+  success_threshold: 0.4
+  reward_eps: 0.1
+  success_bonus: 10.0       # lambda_s
+  terminate_on_success: false
+  depth: false
+  use_graph: null
+  scene:
+    objects: [cylinder_short, cylinder_square, cylinder_tall, tennis_ball, apple, piggy_bank]
+  randomization:
+    enabled: true
+    mass: [0.01, 0.25]
+    com_offset: 0.01
+    friction: [0.3, 3.0]
+    kp: [2.9, 3.1]
+    kd: [0.09, 0.11]
+    push_prob: 0.25
+    push_scale: 2.0
+
+model:
+  baseline:
+    history_steps: 6
+    use_depth: true
+    hidden: [512, 256, 128]
+    activation: elu
+    init_std: 1.0
+
+ppo:
+  lr: 5.0e-3
+  adaptive_kl: true
+  target_kl: 0.02
+  lr_min: 1.0e-6
+  lr_max: 1.0e-2
+  epochs: 5
+  minibatch_size: 32768
+  gamma: 0.99
+  lmbda: 0.95
+  clip_epsilon: 0.2
+  clip_value: true
+  critic_coeff: 4.0
+  entropy_coeff: 0.0
+  max_grad_norm: 1.0
+  normalize_advantage: true
+  normalize_value: true
+  value_norm_momentum: 0.01
+
+hydra:
+  run:
+    dir: ${out_dir}
+  output_subdir: .hydra
+  job:
+    chdir: false

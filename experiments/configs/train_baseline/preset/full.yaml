@@ -1,0 +1,12 @@
+# @package _global_
+# One GPU: 16,384 worlds, horizon 8, minibatch 32,768, 5 epochs (HORA's PPO).
+device: cuda
+total_frames: 2_000_000_000
+horizon: 8
+checkpoint_every: 50
+log_every: 5
+env:
+  num_worlds: 16384
+ppo:
+  epochs: 5
+  minibatch_size: 32768

@@ -1,0 +1,14 @@
+# @package _global_
+# CPU smoke: 4 worlds, 3 iterations of 8 steps, tiny networks.
+device: cpu
+total_frames: 96
+horizon: 8
+checkpoint_every: 2
+env:
+  num_worlds: 4
+model:
+  baseline:
+    hidden: [64, 64]
+ppo:
+  epochs: 2
+  minibatch_size: 16
