@@ -104,6 +104,7 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="few iterations (sanity run)")
     p.add_argument("--iterations", type=int, default=SceneConfig().iterations, help="solver iterations")
     p.add_argument("--ls-iterations", type=int, default=SceneConfig().ls_iterations)
+    p.add_argument("--ccd-iterations", type=int, default=None)
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
@@ -115,7 +116,8 @@ def main() -> None:
     rows = []
     for n in args.worlds:
         cache = None if args.grasp_cache == "none" else args.grasp_cache
-        scene = SceneConfig(iterations=args.iterations, ls_iterations=args.ls_iterations)
+        scene = SceneConfig(iterations=args.iterations, ls_iterations=args.ls_iterations,
+                            ccd_iterations=args.ccd_iterations)
         env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache, scene=scene))
         t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
         t_graph = bench_env_graph(env, device=args.device, warmup=warmup, iters=iters)
@@ -126,6 +128,7 @@ def main() -> None:
             "num_worlds": n,
             "iterations": args.iterations,
             "ls_iterations": args.ls_iterations,
+            "ccd_iterations": int(env.scene.mjm.opt.ccd_iterations),
             "env_control_steps_per_s": n / t_env,
             "raw_control_steps_per_s": n / t_raw,
             "overhead": 1.0 - t_raw / t_env,

@@ -67,7 +67,19 @@ def _random_quat(n: int, gen: torch.Generator, device) -> torch.Tensor:
     return quat_normalize(torch.randn(n, 4, generator=gen, device=device))
 
 
-def _one_round(sim: BatchedSim, gen: GraspGenConfig, rng: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+def _settle_runner(sim: BatchedSim, gen: GraspGenConfig, faulted: torch.Tensor):
+    """The hold phase as one callable (a CUDA graph on CUDA): steps and accumulates faults."""
+
+    def settle():
+        for _ in range(gen.settle_steps):
+            sim.physics_step()
+            faulted.logical_or_(sim.faults())
+
+    return sim.capture(settle)
+
+
+def _one_round(sim: BatchedSim, gen: GraspGenConfig, rng: torch.Generator, settle, faulted: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor]:
     """Runs one drop-and-hold round; returns (kept mask ``[N]``, states ``[N, 23]``)."""
     n, dev, s = sim.config.num_worlds, sim.torch_device, sim.scene
     lo = torch.as_tensor(JOINT_RANGES[:, 0], dtype=torch.float32, device=dev)
@@ -81,10 +93,8 @@ def _one_round(sim: BatchedSim, gen: GraspGenConfig, rng: torch.Generator) -> tu
     qpos[:, a:a + 3] = centre + torch.tensor([0.0, 0.0, gen.drop_offset], device=dev)
     qpos[:, a + 3:a + 7] = _random_quat(n, rng, dev)
     sim.reset_worlds(torch.ones(n, dtype=torch.bool, device=dev), qpos, pose)
-    faulted = torch.zeros(n, dtype=torch.bool, device=dev)
-    for _ in range(gen.settle_steps):
-        sim.physics_step()
-        faulted |= sim.faults()
+    faulted.zero_()
+    settle()
     pos, quat = sim.object_pose()
     sim_tips = sim.data.site_xpos[:, torch.as_tensor(s.fingertip_sites, device=dev)]
     near = ((sim_tips - pos[:, None]).norm(dim=-1) < gen.max_tip_distance).all(-1)
@@ -105,8 +115,10 @@ def generate_grasps(scene_cfg: SceneConfig, gen: GraspGenConfig, *, num_worlds: 
     attempts = 0
     bar = tqdm(total=gen.per_variant * scene.num_variants, desc="grasps", disable=not progress)
     t0 = time.time()
+    faulted = torch.zeros(num_worlds, dtype=torch.bool, device=sim.torch_device)
+    settle = _settle_runner(sim, gen, faulted)
     for _ in range(gen.max_rounds):
-        kept, state = _one_round(sim, gen, rng)
+        kept, state = _one_round(sim, gen, rng, settle, faulted)
         attempts += num_worlds
         kept_np, state_np, ids_np = kept.cpu().numpy(), state.cpu().numpy(), ids.cpu().numpy()
         before = sum(min(len(np.concatenate(f)) if f else 0, gen.per_variant) for f in found.values())

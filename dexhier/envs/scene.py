@@ -51,6 +51,8 @@ class SceneConfig:
         iterations / ls_iterations: constraint solver iterations.
         cone: "pyramidal" or "elliptic" friction cones.
         impratio: friction-to-normal impedance ratio (elliptic cones).
+        ccd_iterations: iterations of the convex (GJK/EPA) collision search for the mesh
+            object; None keeps MuJoCo's default.
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS
@@ -62,6 +64,7 @@ class SceneConfig:
     ls_iterations: int = 10
     cone: str = "pyramidal"
     impratio: float = 1.0
+    ccd_iterations: int | None = None
 
     def __post_init__(self) -> None:
         if not self.objects:
@@ -75,6 +78,8 @@ class SceneConfig:
             raise ValueError(f"SceneConfig.scale_jitter must be in [0, 0.5), got {self.scale_jitter}")
         if self.timestep <= 0 or self.iterations < 1 or self.ls_iterations < 1:
             raise ValueError("SceneConfig: timestep must be > 0 and iteration counts >= 1")
+        if self.ccd_iterations is not None and self.ccd_iterations < 1:
+            raise ValueError(f"SceneConfig.ccd_iterations must be >= 1 or None, got {self.ccd_iterations}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SceneConfig.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
 
@@ -135,6 +140,8 @@ def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]
     spec.option.cone = (mujoco.mjtCone.mjCONE_ELLIPTIC if cfg.cone == "elliptic"
                         else mujoco.mjtCone.mjCONE_PYRAMIDAL)
     spec.option.impratio = cfg.impratio
+    if cfg.ccd_iterations is not None:
+        spec.option.ccd_iterations = cfg.ccd_iterations
     spec.option.gravity = [0.0, 0.0, -9.81]
     add_allegro_hand(spec, cfg.hand)
     for name, (verts, faces) in meshes.items():
