@@ -1,0 +1,11 @@
+# @package _global_
+# One GPU: 16,384 worlds, horizon 8, one pass of 32,768-step minibatches.
+device: cuda
+total_frames: 500_000_000
+horizon: 8
+checkpoint_every: 50
+log_every: 5
+env:
+  num_worlds: 16384
+train:
+  minibatch_size: 32768

@@ -1,0 +1,21 @@
+"""Stage 0b
+
+    python experiments/distill_skill.py                        # smoke (untrained upstream networks)
+    python experiments/distill_skill.py preset=full  distil the teacher skill into the depth student (DAgger on the student's rollouts).:teacher.checkpoint=runs/train_skill_teacher/latest.pt
+"""
+
+from __future__ import annotations
+
+import hydra
+from omegaconf import DictConfig
+from stages.distill import build_distill_stage
+from stages.runner import run_stage
+
+
+@hydra.main(config_path="configs/distill_skill", config_name="config", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run_stage(cfg, build_distill_stage)
+
+
+if __name__ == "__main__":
+    main()
