@@ -1,0 +1,108 @@
+"""Every stage's smoke preset runs end to end, chained through real checkpoints; resume is exact."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ROOT / "experiments"
+sys.path.insert(0, str(EXPERIMENTS))
+
+from stages.baseline import build_baseline_stage  # noqa: E402
+from stages.distill import build_distill_stage  # noqa: E402
+from stages.estimator import build_estimator_stage  # noqa: E402
+from stages.planner import build_planner_stage  # noqa: E402
+from stages.runner import run_stage  # noqa: E402
+from stages.teacher import build_teacher_stage  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWarning", "ignore::DeprecationWarning")
+
+
+def _cfg(stage: str, out: Path, *overrides: str):
+    with initialize_config_dir(config_dir=str(EXPERIMENTS / "configs" / stage), version_base="1.3"):
+        return compose("config", overrides=[f"out_dir={out}", "logger=csv", "progress=false", *overrides])
+
+
+def _last(out: Path) -> dict:
+    return torch.load(out / "latest.pt", weights_only=False)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    return tmp_path_factory.mktemp("runs")
+
+
+def test_teacher_smoke_logs_rewards_and_checkpoints(runs):
+    out = runs / "teacher"
+    result = run_stage(_cfg("train_skill_teacher", out), build_teacher_stage)
+    assert result.iterations == 3 and not result.stopped_early
+    row = result.curve[-1]
+    for key in ("reward", "info/rotate_reward", "info/sim_faults", "loss_objective", "loss_critic", "frames_per_s"):
+        assert key in row, key
+    state = _last(out)
+    assert state["iteration"] == 3 and state["git"] and state["config"]["stage"] == "train_skill_teacher"
+    assert state["extra"]["skill_spec"]["kind"] == "teacher"
+    assert (out / "curve.csv").exists() and (out / "csv").is_dir()
+
+
+def test_distill_from_teacher_checkpoint_lowers_latent_loss(runs):
+    out = runs / "distill"
+    cfg = _cfg("distill_skill", out, f"teacher.checkpoint={runs / 'teacher' / 'latest.pt'}", "teacher.allow_untrained=false",
+               "total_frames=160", "checkpoint_every=5", "distill.epochs=4")
+    result = run_stage(cfg, build_distill_stage)
+    losses = [row["loss_latent"] for row in result.curve]
+    assert losses[-1] < losses[0], losses
+    assert _last(out)["extra"]["skill_spec"]["kind"] == "student"
+
+
+def test_planner_on_student_then_estimator_on_planner(runs):
+    planner_out = runs / "planner"
+    result = run_stage(_cfg("train_planner", planner_out, f"skill.checkpoint={runs / 'distill' / 'latest.pt'}",
+                            "skill.allow_untrained=false"), build_planner_stage)
+    row = result.curve[-1]
+    assert {"info/distance_reward", "info/success_bonus", "success", "loss_entropy"} <= set(row)
+    est_out = runs / "estimator"
+    result = run_stage(_cfg("train_estimator", est_out, f"planner_checkpoint={planner_out / 'latest.pt'}",
+                            "allow_untrained=false"), build_estimator_stage)
+    row = result.curve[-1]
+    assert row["loss_pose"] >= 0 and 0 <= row["diverged"] <= 1
+    assert set(_last(est_out)["modules"]) == {"estimator", "planner", "skill"}
+
+
+def test_baseline_smoke(runs):
+    result = run_stage(_cfg("train_baseline", runs / "baseline"), build_baseline_stage)
+    assert result.iterations == 3 and "loss_objective" in result.curve[-1]
+
+
+def test_full_presets_compose_and_name_every_section():
+    for stage in ("train_skill_teacher", "distill_skill", "train_planner", "train_baseline", "train_estimator"):
+        cfg = _cfg(stage, Path("/tmp/unused"), "preset=full")
+        assert cfg.device == "cuda" and cfg.env.num_worlds == 16384, stage
+
+
+def _script(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(EXPERIMENTS / "train_skill_teacher.py"), f"out_dir={out}", "logger=csv", "progress=false",
+           "total_frames=128", "checkpoint_every=2", *extra]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert _script(whole).returncode == 0
+    crashed = _script(killed, "crash_after_iteration=3")  # dies mid-segment, after the iteration-2 checkpoint
+    assert crashed.returncode == 137, crashed.stderr[-2000:]
+    assert _last(killed)["iteration"] == 2
+    resumed = _script(killed, "resume=auto")
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    a, b = _last(whole), _last(killed)
+    assert a["iteration"] == b["iteration"] == 4
+    for name in ("skill", "actor", "critic"):
+        for key, value in a["modules"][name].items():
+            assert torch.equal(value, b["modules"][name][key]), (name, key)
+    assert [r["reward"] for r in a["curve"]] == [r["reward"] for r in b["curve"]]
