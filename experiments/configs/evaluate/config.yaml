@@ -1,0 +1,84 @@
+# Evaluation of the hierarchy, the baseline and the heuristic planner (the paper's table).
+defaults:
+  - _self_
+  - preset: smoke
+
+stage: evaluate
+seed: 0
+device: cpu
+out_dir: runs/evaluate
+planner_checkpoint: null
+estimator_checkpoint: null
+baseline_checkpoint: null     # null: no baseline rows (unless allow_untrained)
+allow_untrained: false        # smoke only: untrained networks
+episodes: 64                  # episodes (= worlds) per row
+episode_length: 400
+protocols: [so3, single, multi]
+noise_sweep: [[0.0, 0.0], [0.05, 0.005], [0.1, 0.01], [0.15, 0.015]]   # [sigma_r rad, sigma_p m]
+plots: auto                   # auto (if matplotlib) | true | false
+curve_runs: []                # run folders of one stage over seeds -> mean +- std curves
+curve_keys: [reward, success]
+
+env:
+  num_worlds: 4
+  episode_length: 400
+  grasp_cache: default
+  joint_noise: 0.02
+  object_pos_noise: 0.005   # sigma_p (m), the paper's stage 1
+  object_rot_noise: 0.05    # sigma_r (rad)
+  goal: so3                 # so3 | single | multi
+  success_threshold: 0.4
+  reward_eps: 0.1
+  success_bonus: 10.0       # lambda_s
+  terminate_on_success: false
+  depth: false
+  use_graph: null
+  scene:
+    objects: [cylinder_short, cylinder_square, cylinder_tall, tennis_ball, apple, piggy_bank]
+  randomization:
+    enabled: true
+    mass: [0.01, 0.25]
+    com_offset: 0.01
+    friction: [0.3, 3.0]
+    kp: [2.9, 3.1]
+    kd: [0.09, 0.11]
+    push_prob: 0.25
+    push_scale: 2.0
+
+skill:
+  kind: student             # kind of the untrained skill (teacher | student)
+  options:                  # its network options (teacher: TeacherConfig; student: StudentConfig)
+    history_steps: 30
+
+model:
+  planner:
+    inputs: plan_actions
+    use_residual: true
+    use_skill_feedback: true
+    history_steps: 6
+    hidden: [512, 256, 128]
+    activation: elu
+    residual_init_std: 0.1
+    axis_entropy_coeff: 0.01
+    residual_entropy_coeff: 0.0
+  estimator:
+    window: 16
+    pose_history: 6
+    d_model: 64
+    num_heads: 4
+    num_layers: 2
+    ff_dim: 128
+  baseline:
+    history_steps: 6
+    use_depth: true
+    hidden: [512, 256, 128]
+    activation: elu
+    init_std: 1.0
+
+
+hydra:
+  run:
+    dir: ${out_dir}
+  output_subdir: .hydra
+  job:
+    chdir: false

@@ -1,0 +1,26 @@
+# @package _global_
+# CPU smoke: 4 episodes of 10 steps per row, untrained tiny networks, one protocol.
+device: cpu
+episodes: 4
+episode_length: 10
+protocols: [so3, single]
+noise_sweep: [[0.0, 0.0], [0.15, 0.015]]
+allow_untrained: true
+skill:
+  options:
+    history_steps: 30
+    d_model: 16
+    num_heads: 2
+    num_layers: 1
+    ff_dim: 32
+    head_hidden: [32]
+model:
+  planner:
+    hidden: [64, 64, 64]
+  estimator:
+    d_model: 16
+    num_heads: 2
+    num_layers: 1
+    ff_dim: 32
+  baseline:
+    hidden: [64, 64]

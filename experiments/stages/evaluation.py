@@ -1,0 +1,94 @@
+"""Evaluation: run policies for N episodes per protocol and tabulate the paper's figures.
+
+Rows: (policy, protocol, state) with ``state`` "noisy" (stage 1: noisy ground truth) or
+"estimate" (stage 2: the estimator drives the planner). Columns: ``success`` (fraction of
+episodes that reached the goal at any step), ``final_distance`` (rad), and the smoothness
+metrics ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel`` (per-step means; the
+paper prints Work and LinVel ×10). One world runs one episode (num_worlds = episodes).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping
+from pathlib import Path
+
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from dexhier.modules import HeuristicPlanner, HierarchicalPolicy, StateEstimator
+from dexhier.modules.estimator import EstimatorConfig
+from dexhier.objectives.checkpoint import load_checkpoint
+from dexhier.objectives.config_utils import dataclass_from
+from stages.hierarchy import hierarchy_env, planner_config, reorient_env
+
+METRICS = ("torque", "work", "dof_acc", "dof_vel", "lin_vel")
+
+
+@torch.no_grad()
+def run_episodes(env, policy, steps: int) -> dict[str, float]:
+    """One deterministic episode per world; returns the table's figures."""
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        data = env.rollout(steps, policy, break_when_any_done=False)
+    nxt = data.get("next")
+    row = {"success": float(nxt.get("success").any(dim=1).float().mean()),
+           "final_distance": float(nxt.get("goal_distance")[:, -1].mean()),
+           "sim_faults": int(nxt.get(("info", "sim_faults")).sum())}  # fmt: skip
+    row.update({m: float(nxt.get(("info", m)).mean()) for m in METRICS})
+    return row
+
+
+def with_goal(env_options: Mapping, protocol: str, episodes: int, **noise) -> dict:
+    opts = dict(env_options)
+    opts.update(goal=protocol, num_worlds=episodes, **noise)
+    return opts
+
+
+def heuristic_policy(skill, planner_spec: Mapping, threshold: float, device) -> HierarchicalPolicy:
+    return HierarchicalPolicy(HeuristicPlanner(success_threshold=threshold), skill,
+                              config=planner_config(planner_spec)).to(device)
+
+
+def estimator_from(checkpoint: str, device) -> StateEstimator:
+    state = load_checkpoint(checkpoint, map_location=device)
+    est = StateEstimator(dataclass_from(EstimatorConfig, state["extra"]["estimator_spec"])).to(device)
+    est.load_state_dict(state["modules"]["estimator"])
+    return est
+
+
+def evaluate_hierarchy(policy, spec, env_options, *, steps, device, seed) -> dict:
+    env = hierarchy_env(env_options, policy=policy, skill_spec=spec, device=device, seed=seed)
+    env.set_seed(seed)
+    try:
+        return run_episodes(env, policy, steps)
+    finally:
+        env.close()
+
+
+def evaluate_flat(actor, history_steps: int, uses_depth: bool, env_options, *, steps, device, seed) -> dict:
+    env = reorient_env(env_options, device=device, seed=seed, joint_history=history_steps,
+                       object_history=history_steps, uses_depth=uses_depth, consumer="the baseline")
+    env.set_seed(seed)
+    try:
+        return run_episodes(env, actor, steps)
+    finally:
+        env.close()
+
+
+def write_table(rows: list[dict], out_dir: Path, name: str = "results") -> tuple[Path, Path]:
+    """``<name>.csv`` and ``<name>.md`` (Work and LinVel ×10 in the markdown, as the paper)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    with open(out_dir / f"{name}.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=cols)
+        writer.writeheader()
+        writer.writerows(rows)
+    head = ["policy", "protocol", "state", "success %", "Torque", "Work ×10", "DofAcc", "DofVel", "LinVel ×10"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append("| " + " | ".join([r["policy"], r["protocol"], r["state"], f"{100 * r['success']:.2f}",
+                                        f"{r['torque']:.3f}", f"{10 * r['work']:.3f}", f"{r['dof_acc']:.3f}",
+                                        f"{r['dof_vel']:.3f}", f"{10 * r['lin_vel']:.3f}"]) + " |")  # fmt: skip
+    md = out_dir / f"{name}.md"
+    md.write_text("\n".join(lines) + "\n")
+    return out_dir / f"{name}.csv", md
