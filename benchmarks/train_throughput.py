@@ -1,0 +1,101 @@
+"""Training throughput: collection + update frames/s beside env-only frames/s, same config.
+
+    python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher planner
+    python benchmarks/train_throughput.py --device cpu --num-worlds 4 --iterations 2   # smoke
+
+Env-only: the same transformed env stepped with zero actions (``env.step`` + ``step_mdp``).
+Train: the stage's ``train`` loop (Collector + learner update) for ``--iterations``. The
+planner row runs the full pipeline: student skill (depth when the env renders it), planner,
+PPO update. Writes ``benchmarks/results/train_throughput-<card>-<date>.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from common import print_table, write_result  # noqa: E402
+from stages.planner import build_planner_stage  # noqa: E402
+from stages.runner import loop_config, quiet_warp  # noqa: E402
+from stages.teacher import build_teacher_stage  # noqa: E402
+from torchrl.envs.utils import step_mdp  # noqa: E402
+
+from dexhier.objectives import train  # noqa: E402
+
+STAGES = {"teacher": ("train_skill_teacher", build_teacher_stage), "planner": ("train_planner", build_planner_stage)}
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def env_frames_per_s(env, steps: int) -> float:
+    td = env.reset()
+    td.set("action", torch.zeros(*env.batch_size, 16, device=env.device))
+    for _ in range(2):
+        td = step_mdp(env.step(td), keep_other=True, exclude_action=False)
+    _sync(env.device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        td = step_mdp(env.step(td), keep_other=True, exclude_action=False)
+    _sync(env.device)
+    return steps * env.batch_size[0] / (time.perf_counter() - t0)
+
+
+def measure(stage: str, args) -> dict:
+    config_name, build = STAGES[stage]
+    overrides = [f"preset={args.preset}", f"device={args.device}", f"env.num_worlds={args.num_worlds}",
+                 f"horizon={args.horizon}", f"ppo.minibatch_size={args.minibatch}", "logger=none", "progress=false",
+                 f"env.depth={str(args.depth).lower()}"]  # fmt: skip
+    if stage == "planner":
+        overrides.append("skill.allow_untrained=true")
+    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / config_name), version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    device = torch.device(args.device)
+    parts = build(cfg, device)
+    fpb = args.num_worlds * args.horizon
+    env_fps = env_frames_per_s(parts.env, steps=args.env_steps)
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg.out_dir, cfg.total_frames, cfg.checkpoint_every = tmp, fpb * (args.iterations + 1), args.iterations + 1
+        loop = loop_config(cfg, fpb)
+        result = train(parts, loop)  # the first iteration is warm-up (compilation, buffers)
+    first, last = result.curve[0], result.curve[-1]  # time after the warm-up iteration only
+    train_fps = (last["frames"] - first["frames"]) / max(last["time_s"] - first["time_s"], 1e-9)
+    parts.env.close()
+    return {"stage": stage, "num_worlds": args.num_worlds, "train_frames_per_s": train_fps,
+            "env_frames_per_s": env_fps, "ratio": train_fps / env_fps}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
+    p.add_argument("--num-worlds", type=int, default=16384)
+    p.add_argument("--horizon", type=int, default=8)
+    p.add_argument("--minibatch", type=int, default=32768)
+    p.add_argument("--iterations", type=int, default=5)
+    p.add_argument("--env-steps", type=int, default=50)
+    p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
+    p.add_argument("--stages", nargs="+", default=list(STAGES), choices=list(STAGES))
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = p.parse_args()
+    args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    quiet_warp()
+    rows = [measure(stage, args) for stage in args.stages]
+    print_table(rows)
+    print(write_result("train_throughput", args.device, rows, args.out))
+
+
+if __name__ == "__main__":
+    main()
