@@ -106,3 +106,14 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
         for key, value in a["modules"][name].items():
             assert torch.equal(value, b["modules"][name][key]), (name, key)
     assert [r["reward"] for r in a["curve"]] == [r["reward"] for r in b["curve"]]
+
+
+def test_evaluate_smoke_writes_table_and_sweep(tmp_path):
+    cmd = [sys.executable, str(EXPERIMENTS / "evaluate.py"), f"out_dir={tmp_path}", "plots=false", "protocols=[multi]"]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    table = (tmp_path / "results.md").read_text()
+    for policy in ("hierarchy", "heuristic", "baseline"):
+        assert f"| {policy} | multi |" in table
+    assert "| hierarchy | multi | estimate |" in table
+    assert (tmp_path / "results.csv").exists() and (tmp_path / "sweep_noise.csv").exists()
