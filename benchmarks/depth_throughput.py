@@ -86,20 +86,8 @@ def bench_camera(res: int) -> CameraConfig:
 
 
 def load_scene(objects: tuple[str, ...]) -> Scene:
-    """The hand + object scene, with the object's body BVH widened to hold every variant.
-
-    Classic ``mj_ray`` culls by the body BVH boxes (``bvh_aabb``), which the compiler sized
-    for variant 0 and which are not among the variant rows: without this, writing a larger
-    variant's rows leaves its rim cut off in the ray-cast reference.
-    """
-    scene = build_scene(SceneConfig(objects=tuple(objects)))
-    m, b, rows = scene.mjm, scene.object_body, scene.variant_rows
-    reach = (np.linalg.norm(rows["geom_pos"], axis=1) + np.linalg.norm(rows["body_ipos"], axis=1)
-             + rows["geom_rbound"].reshape(-1)).max()
-    adr, num = int(m.body_bvhadr[b]), int(m.body_bvhnum[b])
-    m.bvh_aabb[adr:adr + num, :3] = 0.0
-    m.bvh_aabb[adr:adr + num, 3:] = reach
-    return scene
+    """The hand + object scene (``Scene.use_variant`` keeps classic ray casts whole)."""
+    return build_scene(SceneConfig(objects=tuple(objects)))
 
 
 def grasp_states(scene: Scene, num_worlds: int, *, seed: int = 0,
@@ -123,13 +111,6 @@ def grasp_states(scene: Scene, num_worlds: int, *, seed: int = 0,
     return qpos, variant
 
 
-def set_variant(scene: Scene, v: int, mjm: mujoco.MjModel | None = None) -> None:
-    """Writes variant ``v``'s model rows into the classic model (object geom and body)."""
-    mjm = mjm or scene.mjm
-    for name, kind in VARIANT_FIELDS:
-        getattr(mjm, name)[scene.object_geom if kind == "geom" else scene.object_body] = scene.variant_rows[name][v]
-
-
 def kinematics(scene: Scene, qpos: np.ndarray, variant: np.ndarray) -> dict[str, np.ndarray]:
     """Classic-MuJoCo geom poses and object body pose of every world (float32)."""
     m, n = scene.mjm, qpos.shape[0]
@@ -138,7 +119,7 @@ def kinematics(scene: Scene, qpos: np.ndarray, variant: np.ndarray) -> dict[str,
            "geom_xmat": np.zeros((n, m.ngeom, 3, 3), np.float32),
            "obj_pos": np.zeros((n, 3), np.float32), "obj_quat": np.zeros((n, 4), np.float32)}
     for v in np.unique(variant):
-        set_variant(scene, int(v))
+        scene.use_variant(int(v))
         for w in np.nonzero(variant == v)[0]:
             d.qpos[:] = qpos[w]
             mujoco.mj_kinematics(m, d)
@@ -146,7 +127,7 @@ def kinematics(scene: Scene, qpos: np.ndarray, variant: np.ndarray) -> dict[str,
             out["geom_xmat"][w] = d.geom_xmat.reshape(-1, 3, 3)
             out["obj_pos"][w] = d.xpos[scene.object_body]
             out["obj_quat"][w] = d.xquat[scene.object_body]
-    set_variant(scene, 0)
+    scene.use_variant(0)
     return out
 
 
@@ -177,13 +158,13 @@ def reference(scene: Scene, qpos: np.ndarray, variant: np.ndarray, cam: PinholeC
     d = mujoco.MjData(m)
     out = np.zeros((qpos.shape[0], cfg.height, cfg.width), np.float32)
     for w in range(qpos.shape[0]):
-        set_variant(scene, int(variant[w]))
+        scene.use_variant(int(variant[w]))
         d.qpos[:] = qpos[w]
         mujoco.mj_kinematics(m, d)
         out[w] = raycast_depth(m, d, cam_pos=cam.pos[0].cpu().numpy(), cam_rot=cam.rot[0].cpu().numpy(),
                                intrinsics=cam.intrinsics[0].cpu().numpy(), height=cfg.height,
                                width=cfg.width, object_geoms=[scene.object_geom])
-    set_variant(scene, 0)
+    scene.use_variant(0)
     return out
 
 
@@ -327,7 +308,7 @@ def _mujoco_renderer_child(path: str) -> None:
             gl = "unknown"
 
         def frame(w: int, renderer=renderer) -> np.ndarray:
-            set_variant(scene, int(variant[w]))
+            scene.use_variant(int(variant[w]))
             d.qpos[:] = qpos[w]
             mujoco.mj_kinematics(m, d)
             mujoco.mj_camlight(m, d)
@@ -350,7 +331,7 @@ def _mujoco_renderer_child(path: str) -> None:
         met = depth_metrics(np.where(obj, depth, 0.0), job[f"ref_{res}"])
         out[res] = {"sec": sec, "iou": met["iou"], "err": met["median_abs_err_mm"], "gl": gl,
                     "worlds": int(qpos.shape[0])}
-    set_variant(scene, 0)
+    scene.use_variant(0)
     print(json.dumps(out))
 
 

@@ -9,12 +9,13 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
-from dexhier.envs.scene import VARIANT_FIELDS
 from dexhier.render import DepthNoiseConfig, depth_metrics, raycast_depth
 
 N = 6
-# Convex shapes: their collision hull (what the ray cast sees) is the render mesh.
-SCENE = SceneConfig(objects=("tennis_ball", "cylinder_tall", "soft_cube"))
+# Shapes whose collision hull (what the ray cast sees) is exactly the render mesh; a round
+# object's 64-vertex hull lies up to ~1.5 mm inside its render mesh, which would be measured
+# as renderer error (the renderer draws the render mesh).
+SCENE = SceneConfig(objects=("cylinder_tall", "soft_cube", "cylinder_short"))
 
 
 @pytest.fixture(scope="module")
@@ -24,10 +25,7 @@ def env() -> RotationEnv:
 
 def _reference(env: RotationEnv, w: int, *, with_hand: bool = True) -> np.ndarray:
     scene, sim = env.scene, env.sim
-    mjm = scene.mjm
-    v = int(sim.variant_ids[w])
-    for name, kind in VARIANT_FIELDS:
-        getattr(mjm, name)[scene.object_geom if kind == "geom" else scene.object_body] = scene.variant_rows[name][v]
+    mjm = scene.use_variant(int(sim.variant_ids[w]))
     mjm.geom_rgba[scene.hand_geoms, 3] = 1.0 if with_hand else 0.0  # mj_ray skips invisible geoms
     d = mujoco.MjData(mjm)
     d.qpos[:] = sim.data.qpos[w].double().numpy()

@@ -43,13 +43,7 @@ def test_parity_with_classic_mujoco(scene, sim):
     for _ in range(2):
         sim.physics_step()
     w = 1  # a world holding variant 1
-    mjm = scene.mjm
-    rows = scene.variant_rows
-    for name, kind in (("geom_dataid", "geom"), ("geom_size", "geom"), ("geom_aabb", "geom"), ("geom_rbound", "geom"),
-                       ("geom_pos", "geom"), ("geom_quat", "geom"), ("body_mass", "body"), ("body_inertia", "body"),
-                       ("body_ipos", "body"), ("body_iquat", "body")):
-        idx = scene.object_geom if kind == "geom" else scene.object_body
-        getattr(mjm, name)[idx] = rows[name][int(sim.variant_ids[w])]
+    mjm = scene.use_variant(int(sim.variant_ids[w]))
     d = mujoco.MjData(mjm)
     d.qpos[:] = qpos[w].double().numpy()
     d.ctrl[:] = target[w].double().numpy()
@@ -93,10 +87,7 @@ def test_constants_match_mj_setconst(scene, sim):
     sim.refresh_object_constants()
     mjm = scene.mjm
     for w in (0, N - 1):
-        for name, kind in (("geom_dataid", "geom"), ("geom_size", "geom"), ("geom_pos", "geom"), ("geom_quat", "geom"),
-                           ("body_ipos", "body"), ("body_iquat", "body")):
-            idx = scene.object_geom if kind == "geom" else b
-            getattr(mjm, name)[idx] = scene.variant_rows[name][int(sim.variant_ids[w])]
+        scene.use_variant(int(sim.variant_ids[w]), mjm)
         mjm.body_mass[b] = float(sim.model.body_mass[w, b])
         mjm.body_inertia[b] = sim.model.body_inertia[w, b].double().numpy()
         mujoco.mj_setConst(mjm, mujoco.MjData(mjm))

@@ -130,6 +130,26 @@ class Scene:
     def variant_scales(self) -> np.ndarray:
         return np.array([v.scale for v in self.variants], dtype=np.float64)
 
+    def use_variant(self, v: int, mjm: mujoco.MjModel | None = None) -> mujoco.MjModel:
+        """Writes variant ``v`` into a classic model (``self.mjm`` by default) and returns it.
+
+        For classic MuJoCo tools (``mj_step`` parity checks, ``mj_ray`` references): besides the
+        variant rows it widens the object body's bounding volume to the largest variant,
+        because ``mj_ray`` culls against it and it was sized for variant 0 at compile time.
+        """
+        mjm = mjm or self.mjm
+        if not 0 <= v < self.num_variants:
+            raise IndexError(f"variant {v} out of range [0, {self.num_variants})")
+        for name, kind in VARIANT_FIELDS:
+            idx = self.object_geom if kind == "geom" else self.object_body
+            getattr(mjm, name)[idx] = self.variant_rows[name][v]
+        adr = mjm.body_bvhadr[self.object_body]
+        rows = self.variant_rows
+        reach = float((np.linalg.norm(rows["geom_pos"], axis=1) + np.linalg.norm(rows["body_ipos"], axis=1)
+                       + rows["geom_rbound"].reshape(-1)).max())
+        mjm.bvh_aabb[adr:adr + mjm.body_bvhnum[self.object_body]] = [0.0, 0.0, 0.0, reach, reach, reach]
+        return mjm
+
 
 def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]]) -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
