@@ -9,7 +9,6 @@ Example:
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from collections.abc import Mapping
 
@@ -18,16 +17,11 @@ from dexhier.envs.config import InHandConfig
 from dexhier.objectives.config_utils import dataclass_from, plain
 
 
-def env_supports_depth(config_cls: type) -> bool:
-    """Whether the env config has the ``depth`` switch (rendered ``"depth"`` observations)."""
-    return "depth" in {f.name for f in dataclasses.fields(config_cls)}
-
-
 def make_env_config(task: str, options: Mapping | None, *, device: str, seed: int) -> InHandConfig:
     """The env config of ``task`` ("rotation" or "reorient") from ``options``.
 
     ``options`` takes every field of the task's config; ``scene`` and ``randomization`` are
-    nested mappings. ``depth: true`` requires an env with depth rendering (raises otherwise).
+    nested mappings; ``depth: true`` renders the ``depth`` observation.
     """
     if task not in ENV_REGISTRY:
         raise ValueError(f"env task={task!r}; choose one of {sorted(ENV_REGISTRY)}")
@@ -35,14 +29,7 @@ def make_env_config(task: str, options: Mapping | None, *, device: str, seed: in
     opts = dict(plain(options) or {})
     scene = dataclass_from(SceneConfig, opts.pop("scene", None))
     randomization = dataclass_from(RandomizationConfig, opts.pop("randomization", None))
-    depth = bool(opts.pop("depth", False))
-    extra = {}
-    if depth:
-        if not env_supports_depth(cfg_cls):
-            raise NotImplementedError(f"env.depth=true but {cfg_cls.__name__} has no depth option yet; "
-                                      "set env.depth=false (stages that need depth then see blank frames)")
-        extra["depth"] = True
-    return dataclass_from(cfg_cls, opts, scene=scene, randomization=randomization, device=device, seed=seed, **extra)
+    return dataclass_from(cfg_cls, opts, scene=scene, randomization=randomization, device=device, seed=seed)
 
 
 def make_env(task: str, options: Mapping | None, *, device: str, seed: int):

@@ -2,3 +2,5 @@
 device: cuda
 episodes: 1024
 episode_length: 400
+env:
+  depth: true  # the student skill / baseline see rendered depth

@@ -6,6 +6,7 @@ horizon: 8
 checkpoint_every: 50
 log_every: 5
 env:
+  depth: true  # the student skill / baseline see rendered depth
   num_worlds: 16384
 train:
   minibatch_size: 32768

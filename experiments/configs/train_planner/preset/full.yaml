@@ -6,6 +6,7 @@ horizon: 8
 checkpoint_every: 50
 log_every: 5
 env:
+  depth: true  # the student skill / baseline see rendered depth
   num_worlds: 16384
 ppo:
   epochs: 5
