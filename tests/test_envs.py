@@ -97,10 +97,22 @@ def test_seeded_cpu_rollouts_are_reproducible():
 
 def test_caller_sets_the_axis_and_the_axis_rotates_the_reward():
     env = make_rotation(randomization=RotationConfig().randomization.__class__(enabled=False))
-    td = env.reset(env.reset().set("rot_axis_id", torch.tensor([0, 1, 4, 5])))
+    td = env.reset(env.reset().set("commanded_axis_id", torch.tensor([0, 1, 4, 5])))
     torch.testing.assert_close(td["rot_axis"], AXES[[0, 1, 4, 5]])
-    with pytest.raises(ValueError, match="rot_axis_id"):
-        env.reset(td.set("rot_axis_id", torch.tensor([0, 1, 9, 2])))
+    with pytest.raises(ValueError, match="commanded_axis_id"):
+        env.reset(td.set("commanded_axis_id", torch.tensor([0, 1, 9, 2])))
+
+
+def test_auto_reset_draws_a_new_axis():
+    """The carried-over ``rot_axis_id`` observation must not pin the next episode's axis."""
+    env = make_rotation(episode_length=1, axes=(0, 1, 2, 3, 4, 5))
+    td = env.reset()
+    seen = set()
+    for _ in range(6):
+        td["action"] = torch.zeros(N, 16)
+        _, td = env.step_and_maybe_reset(td)
+        seen |= set(td["rot_axis_id"].tolist())
+    assert len(seen) >= 4
 
 
 def test_drop_terminates_and_episode_length_truncates():

@@ -6,7 +6,9 @@ Reward per control step, with ω the object's angular velocity (world), k the co
 
 (τ terms averaged over the substeps). Each term, already weighted, is reported under
 ``("info", name)``. The axis is one of ±x, ±y, ±z, fixed for the episode: drawn at reset, or
-set by the caller through ``rot_axis_id`` in the reset TensorDict (0..5 = +x, −x, +y, −y, +z, −z).
+commanded by the caller through ``commanded_axis_id`` (long ``[N]``, 0..5 = +x, −x, +y, −y, +z,
+−z; −1 = draw) in the reset TensorDict. It is a separate key from the ``rot_axis_id``
+observation, which auto-resets carry over and must not pin the next episode's axis.
 Episodes last 400 steps and terminate when the object leaves the hand.
 
 Example:
@@ -27,6 +29,7 @@ from torchrl.data import Categorical, Unbounded
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
 
+COMMANDED_AXIS = "commanded_axis_id"  # reset input: the caller's axis per world (-1 = draw)
 AXES = torch.tensor([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=torch.float32)
 
 
@@ -83,10 +86,10 @@ class RotationEnv(InHandEnv):
 
     def _apply_reset_options(self, tensordict) -> None:
         self._caller_axis.fill_(-1)
-        if tensordict is not None and "rot_axis_id" in tensordict.keys():
-            ids = tensordict.get("rot_axis_id").reshape(self.batch_size).long()
+        if tensordict is not None and COMMANDED_AXIS in tensordict.keys():
+            ids = tensordict.get(COMMANDED_AXIS).reshape(self.batch_size).long()
             if ((ids < -1) | (ids > 5)).any():
-                raise ValueError("rot_axis_id must be in 0..5 (+x,-x,+y,-y,+z,-z), or -1 to draw one")
+                raise ValueError(f"{COMMANDED_AXIS} must be in 0..5 (+x,-x,+y,-y,+z,-z), or -1 to draw one")
             self._caller_axis.copy_(ids)
 
     def _task_reset(self, mask: torch.Tensor) -> None:
