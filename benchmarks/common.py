@@ -6,24 +6,17 @@ import datetime as _dt
 import json
 import re
 import statistics
-import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import torch
 
+from dexhier.objectives.checkpoint import git_revision
+
 
 def device_name(device: str) -> str:
     return torch.cuda.get_device_name(torch.device(device)) if device.startswith("cuda") else "cpu"
-
-
-def git_rev() -> str:
-    try:
-        return subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], text=True,
-                                       stderr=subprocess.DEVNULL).strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def time_per_call(fn: Callable[[], None], *, device: str, warmup: int, iters: int, repeats: int = 3) -> float:
@@ -57,7 +50,7 @@ def write_result(name: str, device: str, rows: list[dict], out_dir: str | Path, 
     suffix = f"-{tag}" if tag else ""
     path = Path(out_dir) / f"{name}-{slug}-{now.date().isoformat()}{suffix}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    doc = {"benchmark": name, "device": card, "git": git_rev(), "date": now.isoformat(timespec="seconds"),
+    doc = {"benchmark": name, "device": card, "git": git_revision(), "date": now.isoformat(timespec="seconds"),
            "rows": rows}
     path.write_text(json.dumps(doc, indent=2) + "\n")
     return path

@@ -21,7 +21,13 @@ LATEST = "latest.pt"
 
 
 def git_revision(cwd: str | Path | None = None) -> str:
-    """Short revision of the repository at ``cwd`` (default: this package's), or "unknown"."""
+    """Short revision of the repository at ``cwd`` (default: this package's), or "unknown".
+
+    ``DEXHIER_GIT_REV`` overrides it, for copies of the tree that travel without ``.git``
+    (the GPU machine).
+    """
+    if os.environ.get("DEXHIER_GIT_REV"):
+        return os.environ["DEXHIER_GIT_REV"]
     where = str(cwd or Path(__file__).resolve().parent)
     try:
         rev = subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], cwd=where, text=True,
