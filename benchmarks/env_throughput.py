@@ -43,29 +43,47 @@ def bench_env(env: RotationEnv, *, device: str, warmup: int, iters: int) -> floa
 
 
 def bench_env_graph(env: RotationEnv, *, device: str, warmup: int, iters: int) -> float:
-    """The captured control step alone (no TorchRL step, no resets): where the env's time goes."""
+    """The env's captured step and masked reset, driven without TorchRL: where its time goes.
+
+    Fresh random actions every step; worlds whose episode ended are reset through the reset
+    graph, as ``step_and_maybe_reset`` would, but without host syncs or TensorDicts.
+    """
     env.reset()
-    env._action.uniform_(-1.0, 1.0)
-    return time_per_call(env._run_step, device=device, warmup=warmup, iters=iters)
+    gen = torch.Generator(device=device).manual_seed(0)
+
+    def step():
+        env._action.uniform_(-1.0, 1.0, generator=gen)
+        env._run_step()
+        env._reset_mask.copy_(env._terminated | env._truncated)
+        env._run_reset()
+
+    return time_per_call(step, device=device, warmup=warmup, iters=iters)
 
 
-def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving: bool) -> float:
-    """Graph-captured ``mujoco_warp.step`` x6 from the env's states.
+def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving: bool, episode: int) -> float:
+    """Graph-captured ``mujoco_warp.step`` x6 from the env's grasp states.
 
     ``moving=False`` holds the targets still; ``moving=True`` moves them like the env's random
     actions (target += U(-1, 1)/24, clamped), so the contact solver sees the same kind of work.
+    Each world goes back to its grasp every ``episode`` control steps (staggered across
+    worlds): without it the objects fall out of the hand and the physics left is contact-free
+    free fall, far cheaper than what the env simulates.
     """
-    sim = BatchedSim(env.scene, SimConfig(num_worlds=env.sim.config.num_worlds, device=device))
-    sim.data.qpos.copy_(env.sim.data.qpos)
-    sim.data.ctrl.copy_(env.sim.data.ctrl)
+    n = env.sim.config.num_worlds
+    sim = BatchedSim(env.scene, SimConfig(num_worlds=n, device=device))
+    start_qpos, start_ctrl = env.sim.data.qpos.clone(), env.sim.data.ctrl.clone()
+    sim.reset_worlds(torch.ones(n, dtype=torch.bool, device=device), start_qpos, start_ctrl)
     gen = torch.Generator(device=device).manual_seed(0)
     noise = torch.zeros_like(sim.data.ctrl)
+    clock = torch.arange(n, device=device) % episode  # staggered episode phases
 
     def step():
         if moving:
             noise.uniform_(-1.0 / 24.0, 1.0 / 24.0, generator=gen)
             sim.data.ctrl.copy_(torch.clamp(sim.data.ctrl + noise, env.joint_lo, env.joint_hi))
         sim.physics_step()
+        clock.add_(1)
+        sim.reset_worlds(clock % episode == 0, start_qpos, start_ctrl)
 
     run = sim.capture(step, (gen,))
     return time_per_call(run, device=device, warmup=warmup, iters=iters)
@@ -106,6 +124,8 @@ def main() -> None:
     p.add_argument("--ls-iterations", type=int, default=SceneConfig().ls_iterations)
     p.add_argument("--ccd-iterations", type=int, default=None)
     p.add_argument("--tag", default="", help="suffix of the result file name")
+    p.add_argument("--raw-episode", type=int, default=32,
+                   help="raw physics: control steps before a world goes back to its grasp")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
     warmup, iters = (1, 2) if args.quick else (10, 50)
@@ -121,14 +141,15 @@ def main() -> None:
         env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache, scene=scene))
         t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
         t_graph = bench_env_graph(env, device=args.device, warmup=warmup, iters=iters)
-        t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True)
-        t_hold = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=False)
+        t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=args.raw_episode)
+        t_hold = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=False, episode=args.raw_episode)
         cpu = bench_cpu_mujoco(env, nstep=60 if args.quick else 600, nbatch=min(n, 256))
         rows.append({
             "num_worlds": n,
             "iterations": args.iterations,
             "ls_iterations": args.ls_iterations,
             "ccd_iterations": int(env.scene.mjm.opt.ccd_iterations),
+            "raw_episode": args.raw_episode,
             "env_control_steps_per_s": n / t_env,
             "raw_control_steps_per_s": n / t_raw,
             "overhead": 1.0 - t_raw / t_env,
