@@ -1,6 +1,10 @@
-"""Evaluate the hierarchy (stage 1 noisy state, stage 2 estimated state), the from-scratch
-baseline and the heuristic planner on the SO(3), Single and Multi protocols; noise sweep;
-training curves over seeds. Writes results.md/.csv, sweep_noise.csv and PNG plots.
+"""Evaluate the hierarchy, the heuristic planner and the from-scratch baseline, each from the
+noisy state (stage 1) and the estimated state (stage 2), on the SO(3), Single and Multi
+protocols; robustness sweeps (observation noise, physics randomization, held-out objects); a
+rollout GIF with the estimated pose beside the true one; training curves over seeds.
+
+Writes results.md/.csv (+ results_stages.md: stage 1 beside stage 2), sweep_<name>.csv/.md/.png,
+rollout.gif and curve_<key>.png under ``out_dir``.
 
     python experiments/evaluate.py                                          # smoke (untrained)
     python experiments/evaluate.py preset=full planner_checkpoint=runs/train_planner/latest.pt \
@@ -15,90 +19,58 @@ from pathlib import Path
 import hydra
 import torch
 from omegaconf import DictConfig
-from stages.baseline import baseline_config
-from stages.estimator import load_hierarchy
-from stages.evaluation import (
-    estimator_from,
-    evaluate_flat,
-    evaluate_hierarchy,
-    heuristic_policy,
-    with_goal,
-    write_table,
-)
-from stages.plots import plot_curves, plot_sweep, pyplot
+from stages.contenders import build_contenders, select
+from stages.evaluation import with_goal, write_stage_table, write_table
+from stages.plots import plot_curves, pyplot
 from stages.runner import check_device, quiet_warp
+from stages.sweeps import run_sweeps, sweeps_config
+from stages.video import VideoConfig, record_rollout, write_gif
+from tqdm.auto import tqdm
 
-from dexhier.modules import StateEstimator, make_from_scratch_actor
-from dexhier.modules.estimator import EstimatorConfig
-from dexhier.objectives.checkpoint import load_checkpoint
-from dexhier.objectives.config_utils import dataclass_from
+from dexhier.objectives.config_utils import dataclass_from, plain
 
 
-def _baseline(cfg: DictConfig, device):
-    if cfg.baseline_checkpoint is None:
-        if not cfg.allow_untrained:
-            return None
-        warnings.warn("baseline_checkpoint=null: evaluating an UNTRAINED baseline (smoke)", stacklevel=2)
-        net_cfg = baseline_config(cfg.model.baseline)
-        return make_from_scratch_actor(net_cfg).to(device), net_cfg
-    state = load_checkpoint(cfg.baseline_checkpoint, map_location=device)
-    net_cfg = baseline_config(state["extra"]["baseline_spec"])
-    actor = make_from_scratch_actor(net_cfg).to(device)
-    actor.load_state_dict(state["modules"]["actor"])
-    return actor, net_cfg
+def _table(cfg: DictConfig, contenders, out: Path) -> None:
+    chosen = select(contenders, list(cfg.contenders), purpose="table")
+    rows = []
+    for protocol in cfg.protocols:
+        opts = with_goal(plain(cfg.env), protocol, int(cfg.episodes))
+        for contender in tqdm(chosen, desc=f"table {protocol}", disable=not cfg.progress):
+            figures = contender.evaluate(opts)
+            rows.append({"policy": figures.pop("policy"), "protocol": protocol, "state": figures.pop("state"), **figures})
+    csv_path, md_path = write_table(rows, out)
+    stages_path = write_stage_table(rows, out)
+    print(md_path.read_text())
+    print(stages_path.read_text())
+
+
+def _video(cfg: DictConfig, contenders, out: Path, plt, device) -> None:
+    video = dataclass_from(VideoConfig, cfg.video)
+    if not video.enabled:
+        return
+    if plt is None:
+        warnings.warn("plots are off (or matplotlib is missing): no rollout.gif", stacklevel=2)
+        return
+    if video.contender not in contenders:
+        raise ValueError(f"video.contender={video.contender!r} is not built; built: {sorted(contenders)}")
+    frames = record_rollout(contenders[video.contender], plain(cfg.env), video, device=device, seed=int(cfg.seed))
+    print(f"[dexhier] evaluate: {write_gif(plt, frames, out / 'rollout.gif', video)}")
 
 
 @hydra.main(config_path="configs/evaluate", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     quiet_warp()
-    device, out, seed, steps = check_device(str(cfg.device)), Path(cfg.out_dir), int(cfg.seed), int(cfg.episode_length)
-    torch.manual_seed(seed)
-    if cfg.estimator_checkpoint is not None:
-        estimator = estimator_from(cfg.estimator_checkpoint, device)
-    else:
-        if not cfg.allow_untrained:
-            raise ValueError("estimator_checkpoint is required (or allow_untrained=true for a smoke run)")
-        estimator = StateEstimator(dataclass_from(EstimatorConfig, cfg.model.estimator)).to(device)
-    noisy, spec, planner_spec = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=None)
-    estimated, _, _ = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=estimator)
-    estimated.skill.load_state_dict(noisy.skill.state_dict())
-    estimated.planner.load_state_dict(noisy.planner.state_dict())
-    heuristic = heuristic_policy(noisy.skill, planner_spec, float(cfg.env.success_threshold), device)
-    baseline = _baseline(cfg, device)
-    env = dict(cfg.env)
-    rows = []
-    for protocol in cfg.protocols:
-        opts = with_goal(env, protocol, int(cfg.episodes))
-        common = dict(steps=steps, device=device, seed=seed)
-        for name, policy, state in (("hierarchy", noisy, "noisy"), ("hierarchy", estimated, "estimate"),
-                                    ("heuristic", heuristic, "noisy")):
-            rows.append({"policy": name, "protocol": protocol, "state": state,
-                         **evaluate_hierarchy(policy, spec, opts, **common)})
-        if baseline is not None:
-            actor, bcfg = baseline
-            rows.append({"policy": "baseline", "protocol": protocol, "state": "noisy",
-                         **evaluate_flat(actor, bcfg.history_steps, bcfg.use_depth, opts, **common)})
-    csv_path, md_path = write_table(rows, out)
-    print(md_path.read_text())
-    sweep = []
-    for sigma_r, sigma_p in cfg.noise_sweep:
-        opts = with_goal(env, "so3", int(cfg.episodes), object_rot_noise=float(sigma_r), object_pos_noise=float(sigma_p))
-        sweep.append({"policy": "hierarchy", "sigma_r": sigma_r, "sigma_p": sigma_p,
-                      **evaluate_hierarchy(noisy, spec, opts, steps=steps, device=device, seed=seed)})
-        if baseline is not None:
-            sweep.append({"policy": "baseline", "sigma_r": sigma_r, "sigma_p": sigma_p,
-                          **evaluate_flat(baseline[0], baseline[1].history_steps, baseline[1].use_depth, opts,
-                                          steps=steps, device=device, seed=seed)})  # fmt: skip
-    if sweep:
-        write_table([{**r, "protocol": "so3", "state": "noisy"} for r in sweep], out, name="sweep_noise")
+    device, out = check_device(str(cfg.device)), Path(cfg.out_dir)
+    torch.manual_seed(int(cfg.seed))
+    contenders = build_contenders(cfg, device)
+    _table(cfg, contenders, out)
     plt = pyplot(str(cfg.plots).lower())
-    if plt is not None:
-        if sweep:
-            plot_sweep(plt, sweep, x="sigma_r", out=out / "sweep_noise.png", title="observation noise (σ_p = σ_r / 10)")
-        if cfg.curve_runs:
-            for key in cfg.curve_keys:
-                plot_curves(plt, list(cfg.curve_runs), key=key, out=out / f"curve_{key.replace('/', '_')}.png")
-    print(f"[dexhier] evaluate: {csv_path}, {md_path}")
+    run_sweeps(sweeps_config(cfg.sweeps), contenders, plain(cfg.env), episodes=int(cfg.episodes), out_dir=out, plt=plt)
+    _video(cfg, contenders, out, plt, device)
+    if plt is not None and cfg.curve_runs:
+        for key in cfg.curve_keys:
+            plot_curves(plt, list(cfg.curve_runs), key=key, out=out / f"curve_{key.replace('/', '_')}.png")
+    print(f"[dexhier] evaluate: results in {out}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Evaluation: run policies for N episodes per protocol and tabulate the paper's figures.
 
 Rows: (policy, protocol, state) with ``state`` "noisy" (stage 1: noisy ground truth) or
-"estimate" (stage 2: the estimator drives the planner). Columns: ``success`` (fraction of
+"estimate" (stage 2: the estimator drives the planner; for the heuristic planner and the
+baseline see ``stages.stage2``). Columns: ``success`` (fraction of
 episodes that reached the goal at any step), ``final_distance`` (rad), and the smoothness
 metrics ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel`` (per-step means; the
 paper prints Work and LinVel ×10). One world runs one episode (num_worlds = episodes).
@@ -10,17 +11,19 @@ paper prints Work and LinVel ×10). One world runs one episode (num_worlds = epi
 from __future__ import annotations
 
 import csv
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import torch
+from torchrl.envs import Transform
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from dexhier.modules import HeuristicPlanner, HierarchicalPolicy, StateEstimator
+from dexhier.modules import HeuristicPlanner, HierarchicalPolicy, PlannerStateSource, StateEstimator
 from dexhier.modules.estimator import EstimatorConfig
 from dexhier.objectives.checkpoint import load_checkpoint
 from dexhier.objectives.config_utils import dataclass_from
 from stages.hierarchy import hierarchy_env, planner_config, reorient_env
+from stages.stage2 import PlannerStateHeuristic
 
 METRICS = ("torque", "work", "dof_acc", "dof_vel", "lin_vel")
 
@@ -44,9 +47,13 @@ def with_goal(env_options: Mapping, protocol: str, episodes: int, **noise) -> di
     return opts
 
 
-def heuristic_policy(skill, planner_spec: Mapping, threshold: float, device) -> HierarchicalPolicy:
-    return HierarchicalPolicy(HeuristicPlanner(success_threshold=threshold), skill,
-                              config=planner_config(planner_spec)).to(device)
+def heuristic_policy(skill, planner_spec: Mapping, threshold: float, device, *,
+                     estimator: StateEstimator | None = None) -> HierarchicalPolicy:
+    """The heuristic planner over ``skill``; with ``estimator`` it reads the estimate (stage 2)."""
+    source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
+    planner = PlannerStateHeuristic(HeuristicPlanner(success_threshold=threshold))
+    return HierarchicalPolicy(planner, skill, config=planner_config(planner_spec), state_source=source,
+                              estimator=estimator).to(device)
 
 
 def estimator_from(checkpoint: str, device) -> StateEstimator:
@@ -57,6 +64,7 @@ def estimator_from(checkpoint: str, device) -> StateEstimator:
 
 
 def evaluate_hierarchy(policy, spec, env_options, *, steps, device, seed) -> dict:
+    """A ``HierarchicalPolicy`` (skill spec ``spec``) on the reorientation env built from ``env_options``."""
     env = hierarchy_env(env_options, policy=policy, skill_spec=spec, device=device, seed=seed)
     env.set_seed(seed)
     try:
@@ -65,9 +73,11 @@ def evaluate_hierarchy(policy, spec, env_options, *, steps, device, seed) -> dic
         env.close()
 
 
-def evaluate_flat(actor, history_steps: int, uses_depth: bool, env_options, *, steps, device, seed) -> dict:
+def evaluate_flat(actor, env_options, *, history_steps: int, uses_depth: bool, steps, device, seed,
+                  extra: Sequence[Transform] = ()) -> dict:
+    """A flat actor (the baseline) on the reorientation env; ``extra`` adds env transforms (primers)."""
     env = reorient_env(env_options, device=device, seed=seed, joint_history=history_steps,
-                       object_history=history_steps, uses_depth=uses_depth, consumer="the baseline")
+                       object_history=history_steps, uses_depth=uses_depth, consumer="the baseline", extra=extra)
     env.set_seed(seed)
     try:
         return run_episodes(env, actor, steps)
@@ -76,19 +86,36 @@ def evaluate_flat(actor, history_steps: int, uses_depth: bool, env_options, *, s
 
 
 def write_table(rows: list[dict], out_dir: Path, name: str = "results") -> tuple[Path, Path]:
-    """``<name>.csv`` and ``<name>.md`` (Work and LinVel ×10 in the markdown, as the paper)."""
+    """``<name>.csv`` and ``<name>.md`` (Work and LinVel ×10 in the markdown, as the paper).
+
+    Rows carry ``policy``, ``protocol``, ``state`` (and ``level`` in sweeps) and the figures.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     cols = list(dict.fromkeys(k for r in rows for k in r))
     with open(out_dir / f"{name}.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=cols)
         writer.writeheader()
         writer.writerows(rows)
-    head = ["policy", "protocol", "state", "success %", "Torque", "Work ×10", "DofAcc", "DofVel", "LinVel ×10"]
+    keys = ["policy", "protocol", "state"] + (["level"] if any("level" in r for r in rows) else [])
+    head = [*keys, "success %", "Torque", "Work ×10", "DofAcc", "DofVel", "LinVel ×10"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        lines.append("| " + " | ".join([r["policy"], r["protocol"], r["state"], f"{100 * r['success']:.2f}",
+        lines.append("| " + " | ".join([*(str(r.get(k, "")) for k in keys), f"{100 * r['success']:.2f}",
                                         f"{r['torque']:.3f}", f"{10 * r['work']:.3f}", f"{r['dof_acc']:.3f}",
                                         f"{r['dof_vel']:.3f}", f"{10 * r['lin_vel']:.3f}"]) + " |")  # fmt: skip
     md = out_dir / f"{name}.md"
     md.write_text("\n".join(lines) + "\n")
     return out_dir / f"{name}.csv", md
+
+
+def write_stage_table(rows: list[dict], out_dir: Path, name: str = "results_stages") -> Path:
+    """``<name>.md``: success % of stage 1 (noisy state) beside stage 2 (estimate) per policy and protocol."""
+    success = {(r["policy"], r["protocol"], r["state"]): 100 * r["success"] for r in rows}
+    pairs = dict.fromkeys((r["policy"], r["protocol"]) for r in rows)
+    lines = ["| policy | protocol | stage 1 (noisy) success % | stage 2 (estimate) success % |", "|---|---|---|---|"]
+    for policy, protocol in pairs:
+        cells = [success.get((policy, protocol, s)) for s in ("noisy", "estimate")]
+        lines.append(f"| {policy} | {protocol} | " + " | ".join("—" if c is None else f"{c:.2f}" for c in cells) + " |")
+    path = out_dir / f"{name}.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

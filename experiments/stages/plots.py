@@ -1,4 +1,6 @@
-"""PNG figures of the evaluation: robustness sweeps and training curves over seeds (mean ± std)."""
+"""PNG figures of the evaluation: robustness sweeps and training curves over seeds (mean ± std).
+
+The rollout GIF is drawn by ``stages.video``."""
 
 from __future__ import annotations
 
@@ -24,13 +26,34 @@ def pyplot(mode: str):
     return plt
 
 
-def plot_sweep(plt, rows: list[dict], *, x: str, out: Path, title: str) -> Path:
-    """Success vs ``x`` per policy (rows carry ``policy``, ``x`` and ``success``)."""
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
-    for policy in dict.fromkeys(r["policy"] for r in rows):
-        pts = sorted((r[x], 100 * r["success"]) for r in rows if r["policy"] == policy)
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=policy)
-    ax.set_xlabel(x), ax.set_ylabel("success %"), ax.set_title(title), ax.legend()
+def _contender_label(row: dict) -> str:
+    return f"{row['policy']} ({row['state']})"
+
+
+def plot_sweep(plt, rows: list[dict], *, out: Path, xlabel: str, title: str) -> Path:
+    """Success % per level, one series per contender (``policy (state)``).
+
+    Rows carry ``policy``, ``state``, ``level`` (label), ``x`` (number, or None for a
+    categorical sweep) and ``success``. Numeric sweeps draw lines over ``x``; categorical ones
+    draw grouped bars in the order the levels first appear.
+    """
+    labels = list(dict.fromkeys(_contender_label(r) for r in rows))
+    fig, ax = plt.subplots(figsize=(5.0, 3.4))
+    if all(r["x"] is not None for r in rows):
+        for label in labels:
+            pts = sorted((r["x"], 100 * r["success"]) for r in rows if _contender_label(r) == label)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label)
+    else:
+        levels = list(dict.fromkeys(r["level"] for r in rows))
+        width = 0.8 / len(labels)
+        for i, label in enumerate(labels):
+            success = {r["level"]: 100 * r["success"] for r in rows if _contender_label(r) == label}
+            xs = [j + (i - (len(labels) - 1) / 2) * width for j in range(len(levels))]
+            bars = ax.bar(xs, [success.get(level, float("nan")) for level in levels], width=width, label=label)
+            ax.bar_label(bars, fmt="%.0f", fontsize=6)
+        ax.set_xticks(range(len(levels)), levels, rotation=20)
+    ax.set_xlabel(xlabel), ax.set_ylabel("success %"), ax.set_ylim(0, 100), ax.set_title(title)
+    ax.legend(fontsize="small")
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)

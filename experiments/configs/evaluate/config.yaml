@@ -14,8 +14,45 @@ allow_untrained: false        # smoke only: untrained networks
 episodes: 64                  # episodes (= worlds) per row
 episode_length: 400
 protocols: [so3, single, multi]
-noise_sweep: [[0.0, 0.0], [0.05, 0.005], [0.1, 0.01], [0.15, 0.015]]   # [sigma_r rad, sigma_p m]
-plots: auto                   # auto (if matplotlib) | true | false
+progress: true                # tqdm bars over the table, the sweeps and the video
+contenders:                   # table rows, <policy>/<state>: stage 1 (noisy) and stage 2 (estimate)
+  - hierarchy/noisy
+  - hierarchy/estimate
+  - heuristic/noisy
+  - heuristic/estimate        # the heuristic planner on the estimator's pose
+  - baseline/noisy
+  - baseline/estimate         # the baseline fed the estimate (no skill feedback z: zeros)
+plots: auto                   # auto (if matplotlib) | true | false (also turns the GIF off)
+
+sweeps:                       # robustness sweeps (stages/sweeps.py): sweep_<name>.csv/.md/.png
+  contenders: [hierarchy/noisy, heuristic/noisy, baseline/noisy]
+  protocol: so3
+  progress: ${progress}
+  noise:
+    enabled: true
+    levels: [[0.0, 0.0], [0.05, 0.005], [0.1, 0.01], [0.15, 0.015]]   # [sigma_r rad, sigma_p m]
+  physics:
+    enabled: true
+    levels: [0.0, 0.5, 1.0, 1.5, 2.0]      # width of the env.randomization ranges (x training)
+    fields: [mass, com_offset, friction, kp, kd, push_scale]
+    floors: {mass: 0.005, friction: 0.05, kp: 0.5, kd: 0.005}   # lowest low end per range
+  objects:
+    enabled: true
+    groups:                                # level name -> SceneConfig.objects
+      train: [cylinder_short, cylinder_square, cylinder_tall, tennis_ball, apple, piggy_bank]
+      heldout: [soft_cube, tiny_cube, lemon, ball_with_holes, squishy_ball, tennis_ball]
+
+video:                        # rollout.gif (stages/video.py): true pose solid, estimate dashed
+  enabled: true
+  contender: hierarchy/estimate
+  protocol: so3
+  steps: 60
+  fps: 10
+  dpi: 80
+  size: 4.0
+  axis_length: 0.04           # m
+  view_radius: 0.1            # m, half-width of the plotted cube
+  progress: ${progress}
 curve_runs: []                # run folders of one stage over seeds -> mean +- std curves
 curve_keys: [reward, success]
 

@@ -1,10 +1,18 @@
 # @package _global_
-# CPU smoke: 4 episodes of 10 steps per row, untrained tiny networks, one protocol.
+# CPU smoke: 4 episodes of 10 steps per row, untrained tiny networks, one protocol, two levels
+# per sweep, a 6-frame GIF.
 device: cpu
 episodes: 4
 episode_length: 10
-protocols: [so3, single]
-noise_sweep: [[0.0, 0.0], [0.15, 0.015]]
+protocols: [so3]
+sweeps:
+  noise:
+    levels: [[0.0, 0.0], [0.15, 0.015]]
+  physics:
+    levels: [0.0, 2.0]
+video:
+  steps: 6
+  dpi: 50
 allow_untrained: true
 skill:
   options:

@@ -1,0 +1,126 @@
+"""The policies evaluation compares ("contenders"), each from one kind of state.
+
+Names are ``<policy>/<state>``: policy ``hierarchy`` (planner over the skill), ``heuristic``
+(the learning-free planner over the same skill) or ``baseline`` (from scratch); state
+``noisy`` (stage 1: noisy ground-truth pose) or ``estimate`` (stage 2: the estimator's pose).
+Every contender of one evaluation shares the seed, so they start from the same grasps and goals.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import torch
+from omegaconf import DictConfig
+
+from dexhier.modules import StateEstimator, make_from_scratch_actor
+from dexhier.modules.estimator import EstimatorConfig
+from dexhier.objectives.checkpoint import load_checkpoint
+from dexhier.objectives.config_utils import dataclass_from
+from stages.baseline import baseline_config
+from stages.estimator import load_hierarchy
+from stages.evaluation import estimator_from, evaluate_flat, evaluate_hierarchy, heuristic_policy
+from stages.stage2 import EstimateFedActor
+
+POLICIES = ("hierarchy", "heuristic", "baseline")
+STATES = ("noisy", "estimate")
+KNOWN = tuple(f"{p}/{s}" for p in POLICIES for s in STATES)
+
+
+@dataclass(frozen=True)
+class Contender:
+    """One policy evaluated from one kind of state.
+
+    Args:
+        policy: ``hierarchy`` | ``heuristic`` | ``baseline``.
+        state: ``noisy`` | ``estimate``.
+        module: the policy module (a ``HierarchicalPolicy`` or a flat actor).
+        run: env options → the figures of :func:`stages.evaluation.run_episodes`.
+        skill_spec: the skill's spec for hierarchical policies (None for flat ones).
+    """
+
+    policy: str
+    state: str
+    module: torch.nn.Module
+    run: Callable[[Mapping], dict]
+    skill_spec: dict | None = None
+
+    @property
+    def name(self) -> str:
+        return f"{self.policy}/{self.state}"
+
+    def evaluate(self, env_options: Mapping) -> dict:
+        """A table row: ``policy``, ``state`` and the figures on ``env_options``."""
+        return {"policy": self.policy, "state": self.state, **self.run(env_options)}
+
+
+def _estimator(cfg: DictConfig, device: torch.device) -> StateEstimator:
+    if cfg.estimator_checkpoint is not None:
+        return estimator_from(cfg.estimator_checkpoint, device)
+    if not cfg.allow_untrained:
+        raise ValueError("estimator_checkpoint is required (or allow_untrained=true for a smoke run)")
+    warnings.warn("estimator_checkpoint=null: evaluating an UNTRAINED estimator (smoke)", stacklevel=3)
+    return StateEstimator(dataclass_from(EstimatorConfig, cfg.model.estimator)).to(device)
+
+
+def _baseline(cfg: DictConfig, device: torch.device):
+    """(actor, FromScratchConfig) or None (with a warning: the table then has no baseline rows)."""
+    if cfg.baseline_checkpoint is None:
+        if not cfg.allow_untrained:
+            warnings.warn("baseline_checkpoint=null: NO baseline rows in the table or the sweeps", stacklevel=3)
+            return None
+        warnings.warn("baseline_checkpoint=null: evaluating an UNTRAINED baseline (smoke)", stacklevel=3)
+        net_cfg = baseline_config(cfg.model.baseline)
+        return make_from_scratch_actor(net_cfg).to(device), net_cfg
+    state = load_checkpoint(cfg.baseline_checkpoint, map_location=device)
+    net_cfg = baseline_config(state["extra"]["baseline_spec"])
+    actor = make_from_scratch_actor(net_cfg).to(device)
+    actor.load_state_dict(state["modules"]["actor"])
+    return actor, net_cfg
+
+
+def build_contenders(cfg: DictConfig, device: torch.device) -> dict[str, Contender]:
+    """Every contender the config can build, by name (see the module docstring)."""
+    common = dict(steps=int(cfg.episode_length), device=device, seed=int(cfg.seed))
+    estimator = _estimator(cfg, device)
+    noisy, spec, planner_spec = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=None)
+    estimated, _, _ = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=estimator)
+    estimated.skill.load_state_dict(noisy.skill.state_dict())
+    estimated.planner.load_state_dict(noisy.planner.state_dict())
+    threshold = float(cfg.env.success_threshold)
+    hierarchical = {
+        "hierarchy/noisy": noisy,
+        "hierarchy/estimate": estimated,
+        "heuristic/noisy": heuristic_policy(noisy.skill, planner_spec, threshold, device),
+        "heuristic/estimate": heuristic_policy(noisy.skill, planner_spec, threshold, device, estimator=estimator),
+    }
+    out = {}
+    for name, module in hierarchical.items():
+        policy, state = name.split("/")
+        run = functools.partial(evaluate_hierarchy, module, spec, **common)
+        out[name] = Contender(policy, state, module, run, skill_spec=spec)
+    baseline = _baseline(cfg, device)
+    if baseline is not None:
+        actor, net_cfg = baseline
+        flat = functools.partial(evaluate_flat, history_steps=net_cfg.history_steps, uses_depth=net_cfg.use_depth,
+                                 **common)  # fmt: skip
+        out["baseline/noisy"] = Contender("baseline", "noisy", actor, functools.partial(flat, actor))
+        fed = EstimateFedActor(estimator, actor, history_steps=net_cfg.history_steps,
+                               latent_dim=noisy.config.latent_dim)  # fmt: skip
+        out["baseline/estimate"] = Contender("baseline", "estimate", fed,
+                                             functools.partial(flat, fed, extra=[fed.make_tensordict_primer()]))
+    return out
+
+
+def select(contenders: Mapping[str, Contender], names: Sequence[str], *, purpose: str) -> list[Contender]:
+    """The contenders named ``names`` in order; unknown names raise, unbuilt ones warn."""
+    unknown = [n for n in names if n not in KNOWN]
+    if unknown:
+        raise ValueError(f"{purpose}: unknown contender(s) {unknown}; choose from {list(KNOWN)}")
+    missing = [n for n in names if n not in contenders]
+    if missing:
+        warnings.warn(f"{purpose}: {missing} not built (no checkpoint): left out", stacklevel=2)
+    return [contenders[n] for n in names if n in contenders]
