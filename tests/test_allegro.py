@@ -107,3 +107,14 @@ def test_palm_up_and_palm_base_exclusions(model):
                 ((e >> 16, e & 0xFFFF) for e in model.exclude_signature)}
     for finger in ("index", "middle", "ring", "thumb"):
         assert ("palm", f"{finger}_link0") in excluded or (f"{finger}_link0", "palm") in excluded
+
+
+def test_collision_geometry_matches_the_design(model):
+    boxes = [g for g in range(model.ngeom) if model.geom(g).name.endswith("_box")]
+    assert len(boxes) == 16
+    for g in boxes:
+        np.testing.assert_allclose(model.geom_size[g, :2], (0.0098, 0.01375))  # not squared off
+    np.testing.assert_allclose(model.geom("palm").size, (0.0204, 0.0565, 0.0475))
+    np.testing.assert_allclose(model.geom("index_link1_box").size[2], 0.054 / 2)
+    for name, half in (("index_tip", 0.01), ("thumb_tip", 0.008)):
+        np.testing.assert_allclose(model.geom(name).size[:2], (0.012, half))

@@ -119,11 +119,14 @@ def test_drop_terminates_and_episode_length_truncates():
     env = make_rotation(episode_length=2)
     td = env.reset()
     env.sim.data.qpos[0, 18] = 0.3  # world 0's object falls far below the palm
+    env.sim.data.qpos[1, 18] -= 0.05  # world 1's slips out of the fingertips, still above the palm
     td["action"] = torch.zeros(N, 16)
     out = env.step(td)["next"]
     assert out["terminated"][0].item() and out["done"][0].item()
+    assert out["terminated"][1].item()
+    assert not out["terminated"][2:].any()
     out = env.step(out.set("action", torch.zeros(N, 16)))["next"]
-    assert out["truncated"][1:].all()
+    assert out["truncated"][2:].all()
 
 
 def test_faults_are_counted_reset_and_truncate():
@@ -138,6 +141,8 @@ def test_faults_are_counted_reset_and_truncate():
     assert torch.isfinite(env.sim.data.qvel).all()
     torch.testing.assert_close(env.sim.data.qpos[2], start[2])  # back at the episode start
     assert out["reward"][2].item() == 0.0
+    for key in out["info"].keys():
+        assert torch.isfinite(out["info", key].float()).all(), key  # no NaN leaks into logged means
 
 
 def test_collector_with_transforms():

@@ -68,6 +68,12 @@ def test_masked_reset_touches_only_masked_worlds(scene, sim):
         assert torch.equal(getattr(sim.data, k)[~mask], v[~mask]), k
     assert torch.equal(sim.data.qpos[mask], new[mask])
     assert (sim.data.qvel[mask] == 0).all()
+    # poses follow the new qpos at once (the depth renderer reads them before the next step)
+    mjm = scene.use_variant(int(sim.variant_ids[0]))
+    d = mujoco.MjData(mjm)
+    d.qpos[:] = new[0].double().numpy()
+    mujoco.mj_kinematics(mjm, d)
+    np.testing.assert_allclose(sim.data.geom_xpos[0].numpy(), d.geom_xpos, atol=1e-5)
 
 
 def test_faults_are_detected(scene, sim):

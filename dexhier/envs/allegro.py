@@ -98,11 +98,17 @@ def _quat_about_x(deg: float) -> list[float]:
 
 
 def _add_link_box(body: mujoco.MjsBody, to: tuple[float, float, float], mass: float) -> None:
+    # Placed explicitly: MuJoCo's box ``fromto`` makes the cross-section square (it overwrites
+    # size[1] with size[0]), and the Allegro links are 0.0098 × 0.01375 half-widths.
+    to = np.asarray(to, dtype=np.float64)
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, to / np.linalg.norm(to))
     body.add_geom(
         name=f"{body.name}_box",
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[LINK_HALF_WIDTH[0], LINK_HALF_WIDTH[1], 0.0],
-        fromto=[0.0, 0.0, 0.0, *to],
+        size=[LINK_HALF_WIDTH[0], LINK_HALF_WIDTH[1], 0.5 * float(np.linalg.norm(to))],
+        pos=(0.5 * to).tolist(),
+        quat=quat.tolist(),
         mass=mass,
         contype=HAND_CONTYPE,
         conaffinity=HAND_CONAFFINITY,

@@ -162,12 +162,14 @@ class InHandEnv(EnvBase):
         sim.reset_worlds(faults, self._init_qpos, self._init_qpos[:, :16])
         pos, _ = sim.object_pose()
         off = (pos[:, :2] - self.hand_centre[:2]).norm(dim=-1)
-        dropped = (pos[:, 2] < cfg.drop_height) | (off > cfg.drop_radius)
+        start_z = self._init_qpos[:, self.scene.object_qpos + 2]
+        dropped = (pos[:, 2] < cfg.drop_height) | (pos[:, 2] < start_z - cfg.drop_depth) | (off > cfg.drop_radius)
         self._terminated.copy_(dropped & ~faults)
         self._truncated.copy_((self._steps >= cfg.episode_length) | faults)
         self._task_step()  # after the drop check: a task may add terminations of its own
         self._reward.masked_fill_(faults, 0.0)
         self._terms.masked_fill_(faults[:, None], 0.0)
+        self.metrics.values.masked_fill_(faults[:, None], 0.0)  # they were computed from NaNs
         self._observe()
 
     def _observe(self) -> None:
@@ -179,6 +181,9 @@ class InHandEnv(EnvBase):
         rotvec = cfg.object_rot_noise * torch.randn(pos.shape, generator=self._gen, device=self.device)
         self._obs["object_quat_obs"].copy_(quat_multiply(axis_angle_to_quat(rotvec), quat))
         if self.camera is not None:
+            # mj_step leaves geom poses from before its last integration: bring the hand's
+            # occluders to the same instant as the object pose the renderer reads
+            self.sim.kinematics()
             self.camera.render()
 
     # -- TorchRL interface ----------------------------------------------------------------------------

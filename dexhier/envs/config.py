@@ -45,7 +45,9 @@ class InHandConfig:
         joint_noise: σ of the Gaussian noise on observed joint positions (rad).
         object_pos_noise / object_rot_noise: σ of the noise on ``object_pos_obs`` (m) and on
             ``object_quat_obs`` (rad, a random rotation vector per step).
-        drop_height: the object counts as dropped below this world height (m).
+        drop_height: the object counts as dropped below this world height (m) ...
+        drop_depth: ... or this far below its height at the episode start (m): an object that
+            slipped out of the fingertips onto the palm (~4 cm lower) has left the grasp.
         drop_radius: ... or farther than this from the hand centre in the horizontal plane (m).
         nconmax / njmax: MuJoCo Warp contact and constraint capacity per world.
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
@@ -67,6 +69,7 @@ class InHandConfig:
     object_pos_noise: float = 0.0
     object_rot_noise: float = 0.0
     drop_height: float = 0.52
+    drop_depth: float = 0.04
     drop_radius: float = 0.12
     nconmax: int = 40
     njmax: int = 192
@@ -84,7 +87,7 @@ class InHandConfig:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
         if self.action_scale <= 0:
             raise ValueError(f"action_scale must be > 0, got {self.action_scale}")
-        for name in ("joint_noise", "object_pos_noise", "object_rot_noise", "drop_radius"):
+        for name in ("joint_noise", "object_pos_noise", "object_rot_noise", "drop_radius", "drop_depth"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.depth_points < 16:

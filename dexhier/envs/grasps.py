@@ -11,6 +11,7 @@ Usage::
 
     python -m dexhier.envs.grasps --out dexhier/envs/data/grasps_default.npz \\
         --device cuda --num-worlds 16384 --per-variant 1000
+    python -m dexhier.envs.grasps --validate OLD.npz --out NEW.npz   # after a hand change
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import torch
 from tqdm import tqdm
 
 from dexhier.envs.allegro import JOINT_RANGES
-from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE
+from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.grasp_cache import GraspCache
 from dexhier.envs.objects import ALL_OBJECTS
 from dexhier.envs.scene import SceneConfig, build_scene
@@ -145,6 +146,50 @@ def generate_grasps(scene_cfg: SceneConfig, gen: GraspGenConfig, *, num_worlds: 
     return GraspCache(grasps, scales, settings)
 
 
+def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: int, drop_height: float,
+                    drop_depth: float, drop_radius: float, batch: int, device: str,
+                    progress: bool = True) -> GraspCache:
+    """Keeps the grasps that hold their object for ``hold_steps`` control steps.
+
+    Each grasp is simulated with its joint positions as held PD targets (no randomization,
+    no pushes); it is kept when the object ends above ``drop_height``, no more than
+    ``drop_depth`` below where it started, within ``drop_radius`` of the hand centre, and the
+    physics reported no fault. Use it after a change to the hand or the objects.
+    """
+    scene = build_scene(scene_cfg)
+    pairs = [(v, i) for v, var in enumerate(scene.variants) for i in range(len(cache.grasps[var.mesh_name]))]
+    kept: dict[str, list[np.ndarray]] = {var.mesh_name: [] for var in scene.variants}
+    centre = torch.tensor(HAND_CENTRE)
+    bar = tqdm(total=len(pairs), desc="validate", disable=not progress)
+    for start in range(0, len(pairs), batch):
+        chunk = pairs[start:start + batch]
+        ids = np.array([v for v, _ in chunk])
+        rows = np.stack([cache.grasps[scene.variants[v].mesh_name][i] for v, i in chunk])
+        sim = BatchedSim(scene, SimConfig(num_worlds=len(chunk), device=device), variant_ids=ids)
+        g = torch.as_tensor(rows, device=sim.torch_device)
+        qpos = sim.qpos0.expand(len(chunk), -1).clone()
+        a = scene.object_qpos
+        qpos[:, :16], qpos[:, a:a + 7] = g[:, :16], g[:, 16:]
+        sim.reset_worlds(torch.ones(len(chunk), dtype=torch.bool, device=sim.torch_device), qpos, qpos[:, :16])
+        faulted = torch.zeros(len(chunk), dtype=torch.bool, device=sim.torch_device)
+        for _ in range(hold_steps):
+            sim.physics_step()
+            faulted |= sim.faults()
+        pos, _ = sim.object_pose()
+        ok = ((pos[:, 2] > drop_height) & (pos[:, 2] > g[:, 18] - drop_depth)
+              & ((pos[:, :2] - centre[:2].to(pos.device)).norm(dim=-1) < drop_radius) & ~faulted).cpu().numpy()
+        for (v, _), row, good in zip(chunk, rows, ok, strict=True):
+            if good:
+                kept[scene.variants[v].mesh_name].append(row)
+        bar.update(len(chunk))
+    bar.close()
+    grasps = {k: np.stack(v) if v else np.zeros((0, 23), np.float32) for k, v in kept.items()}
+    total, n_kept = len(pairs), sum(len(v) for v in grasps.values())
+    settings = {**cache.settings, "validated": {"hold_steps": hold_steps, "drop_depth": drop_depth,
+                                                "kept": n_kept, "of": total, "device": device}}
+    return GraspCache(grasps, {k: cache.scales[k] for k in grasps}, settings)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="output .npz path")
@@ -154,7 +199,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--per-variant", type=int, default=500)
     p.add_argument("--max-rounds", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--validate", metavar="CACHE", help="re-check an existing cache (keep what holds) instead")
+    p.add_argument("--hold-steps", type=int, default=40, help="with --validate: control steps to hold")
     args = p.parse_args(argv)
+    if args.validate:
+        env_defaults = InHandConfig()  # the env's own drop checks
+        cache = validate_grasps(GraspCache.load(args.validate), SceneConfig(objects=tuple(args.objects)),
+                                hold_steps=args.hold_steps, drop_height=env_defaults.drop_height,
+                                drop_depth=env_defaults.drop_depth, drop_radius=env_defaults.drop_radius,
+                                batch=args.num_worlds, device=args.device)
+        cache.save(args.out)
+        v = cache.settings["validated"]
+        print(f"kept {v['kept']} of {v['of']} grasps -> {args.out}")
+        return
     cache = generate_grasps(SceneConfig(objects=tuple(args.objects)),
                             GraspGenConfig(per_variant=args.per_variant, max_rounds=args.max_rounds),
                             num_worlds=args.num_worlds, device=args.device, seed=args.seed)

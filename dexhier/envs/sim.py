@@ -216,6 +216,12 @@ class BatchedSim:
         d.xfrc_applied.masked_fill_(mask[:, None, None], 0.0)
         d.time.masked_fill_(mask, 0.0)
         d.overflow.masked_fill_(mask, 0)
+        self.kinematics()  # geom/site poses of the new qpos (the renderer and checks read them)
+
+    def kinematics(self) -> None:
+        """Recomputes body, geom and site poses from ``qpos`` for every world (capturable)."""
+        with wp.ScopedDevice(self.wp_device):
+            mjw.kinematics(self.m, self.d)
 
     def faults(self) -> torch.Tensor:
         """``[num_worlds]`` bool: an overflow flag is set or the state is not finite."""

@@ -1,0 +1,198 @@
+"""Evaluation extras: stage-2 rows for the heuristic and the baseline, the three robustness
+sweeps (CSV + PNG), the rollout GIF, and the pieces behind them (CPU, tiny runs)."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPERIMENTS = ROOT / "experiments"
+sys.path.insert(0, str(EXPERIMENTS))
+
+from stages.evaluation import write_stage_table  # noqa: E402
+from stages.plots import plot_sweep, pyplot  # noqa: E402
+from stages.stage2 import EstimateFedActor, PlannerStateHeuristic  # noqa: E402
+from stages.sweeps import (  # noqa: E402
+    PhysicsSweepConfig,
+    object_levels,
+    physics_levels,
+    scaled_randomization,
+    sweeps_config,
+)
+from stages.video import VideoConfig  # noqa: E402
+
+from dexhier.envs.objects import HELDOUT_OBJECTS  # noqa: E402
+from dexhier.modules import (  # noqa: E402
+    EstimatorConfig,
+    FromScratchConfig,
+    HeuristicPlanner,
+    StateEstimator,
+    make_from_scratch_actor,
+)
+from dexhier.modules.rotations import axis_angle_to_quat  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWarning", "ignore::DeprecationWarning")
+
+VIDEO_STEPS = 4
+SWEEP_LEVELS = {"noise": 2, "physics": 2, "objects": 2}
+SWEEP_CONTENDERS = ("hierarchy", "heuristic", "baseline")
+
+
+def _compose(*overrides: str):
+    with initialize_config_dir(config_dir=str(EXPERIMENTS / "configs" / "evaluate"), version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+@pytest.fixture(scope="module")
+def evaluated(tmp_path_factory) -> Path:
+    """One tiny end-to-end ``evaluate.py`` run (2 worlds x 3 steps per row, smoke networks)."""
+    out = tmp_path_factory.mktemp("evaluate")
+    cmd = [sys.executable, str(EXPERIMENTS / "evaluate.py"), f"out_dir={out}", "episodes=2", "episode_length=3",
+           "protocols=[so3]", "progress=false", f"video.steps={VIDEO_STEPS}", "video.dpi=30", "plots=true"]  # fmt: skip
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_table_has_stage2_rows_for_heuristic_and_baseline(evaluated):
+    table = (evaluated / "results.md").read_text()
+    for policy in ("hierarchy", "heuristic", "baseline"):
+        for state in ("noisy", "estimate"):
+            assert f"| {policy} | so3 | {state} |" in table, (policy, state)
+    side_by_side = (evaluated / "results_stages.md").read_text()
+    for policy in ("hierarchy", "heuristic", "baseline"):
+        line = next(row for row in side_by_side.splitlines() if row.startswith(f"| {policy} | so3 |"))
+        assert "—" not in line, line  # both stages filled in
+
+
+@pytest.mark.parametrize("name", sorted(SWEEP_LEVELS))
+def test_sweep_writes_csv_and_png_with_a_row_per_level_and_contender(evaluated, name):
+    rows = _rows(evaluated / f"sweep_{name}.csv")
+    assert len(rows) == SWEEP_LEVELS[name] * len(SWEEP_CONTENDERS)
+    assert {r["policy"] for r in rows} == set(SWEEP_CONTENDERS) and {r["state"] for r in rows} == {"noisy"}
+    assert len({r["level"] for r in rows}) == SWEEP_LEVELS[name]
+    assert all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+    png = evaluated / f"sweep_{name}.png"
+    assert png.stat().st_size > 1000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if name == "noise":
+        assert {float(r["sigma_r"]) for r in rows} == {0.0, 0.15}
+    if name == "physics":
+        nominal = next(r for r in rows if float(r["range_scale"]) == 0.0)
+        assert nominal["mass"] == "0.13..0.13" and float(nominal["push_scale"]) == 0.0
+    if name == "objects":
+        held = next(r for r in rows if r["level"] == "heldout")
+        assert held["objects"].split("+") == list(HELDOUT_OBJECTS)
+
+
+def test_rollout_gif_has_one_frame_per_step(evaluated):
+    from PIL import Image
+
+    with Image.open(evaluated / "rollout.gif") as gif:
+        assert gif.n_frames == VIDEO_STEPS
+
+
+def test_physics_levels_scale_the_ranges_about_their_centres():
+    cfg = PhysicsSweepConfig(levels=(0.0, 1.0, 2.0))
+    base = {"mass": [0.01, 0.25], "friction": [0.3, 3.0], "kp": [2.9, 3.1], "kd": [0.09, 0.11],
+            "com_offset": 0.01, "push_scale": 2.0}  # fmt: skip
+    same = scaled_randomization(base, cfg, 1.0)
+    assert same["mass"] == pytest.approx([0.01, 0.25]) and same["push_scale"] == 2.0
+    assert scaled_randomization(base, cfg, 0.0)["kp"] == pytest.approx([3.0, 3.0])
+    with pytest.warns(UserWarning, match="clipped to the floor"):
+        wide = scaled_randomization(base, cfg, 2.0)
+    assert wide["mass"] == pytest.approx([0.005, 0.37]) and wide["kd"] == pytest.approx([0.08, 0.12])
+    assert [lv.value for lv in physics_levels(cfg, base)] == [0.0, 1.0, 2.0]
+    with pytest.raises(ValueError, match="enabled=true"):
+        scaled_randomization({"enabled": False}, cfg, 1.0)
+    with pytest.raises(ValueError, match="unknown"):
+        PhysicsSweepConfig(fields=("mass", "gravity"))
+
+
+def test_sweep_config_rejects_typos_and_full_preset_sweeps_each_heldout_object():
+    with pytest.raises(ValueError, match="no option"):
+        sweeps_config({"noise": {"levelz": [[0.0, 0.0]]}})
+    with pytest.raises(ValueError, match="groups is empty"):
+        object_levels(sweeps_config({"objects": {"groups": {}}}).objects)
+    cfg = _compose("preset=full")
+    groups = sweeps_config(cfg.sweeps).objects.groups
+    assert groups["heldout"] == HELDOUT_OBJECTS and all(groups[o] == (o,) for o in HELDOUT_OBJECTS)
+    assert VideoConfig(**cfg.video).steps == 200
+
+
+def test_plot_sweep_draws_numeric_and_categorical_levels(tmp_path):
+    plt = pyplot("true")
+    rows = [{"policy": p, "state": "noisy", "level": lv, "x": x, "success": s}
+            for p in ("hierarchy", "baseline") for lv, x, s in (("a", 0.0, 0.5), ("b", 1.0, 0.2))]  # fmt: skip
+    plot_sweep(plt, rows, out=tmp_path / "line.png", xlabel="x", title="t")
+    plot_sweep(plt, [{**r, "x": None} for r in rows], out=tmp_path / "bars.png", xlabel="x", title="t")
+    assert (tmp_path / "line.png").stat().st_size > 1000 and (tmp_path / "bars.png").stat().st_size > 1000
+
+
+def test_stage_table_puts_stage_2_beside_stage_1(tmp_path):
+    rows = [{"policy": "heuristic", "protocol": "so3", "state": "noisy", "success": 0.5},
+            {"policy": "heuristic", "protocol": "so3", "state": "estimate", "success": 0.25},
+            {"policy": "baseline", "protocol": "so3", "state": "noisy", "success": 1.0}]  # fmt: skip
+    text = write_stage_table(rows, tmp_path).read_text()
+    assert "| heuristic | so3 | 50.00 | 25.00 |" in text and "| baseline | so3 | 100.00 | — |" in text
+
+
+def _pose_history(b: int, k: int, angle: float) -> torch.Tensor:
+    return axis_angle_to_quat(torch.tensor([0.0, 0.0, angle]).expand(b, k, 3))
+
+
+def test_planner_state_heuristic_reads_the_selected_state():
+    goal = axis_angle_to_quat(torch.tensor([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))
+    hist = _pose_history(2, 6, 0.3)
+    td = TensorDict({("history", "planner_state", "object_quat"): hist, "goal_quat": goal,
+                     "object_quat_obs": torch.tensor([1.0, 0, 0, 0]).expand(2, 4)}, [2])  # fmt: skip
+    heuristic = HeuristicPlanner(success_threshold=0.1)
+    out = PlannerStateHeuristic(heuristic)(td.clone())
+    direct = heuristic(TensorDict({"object_quat_obs": hist[:, -1], "goal_quat": goal}, [2]))
+    assert torch.equal(out["plan", "axis"], direct["plan", "axis"])
+    assert torch.equal(out["object_quat_obs"], td["object_quat_obs"])  # the env's observation is untouched
+
+
+def test_estimate_fed_actor_swaps_the_pose_history_for_the_estimate():
+    torch.manual_seed(0)
+    b, k = 3, 6
+    net_cfg = FromScratchConfig(history_steps=k, use_depth=False, hidden=(16,))
+    actor = make_from_scratch_actor(net_cfg).eval()
+    with pytest.warns(UserWarning, match="zero skill feedback"):
+        fed = EstimateFedActor(StateEstimator(EstimatorConfig(pose_history=k, d_model=8, num_heads=2, num_layers=1,
+                                                              ff_dim=16)), actor, history_steps=k, latent_dim=8)  # fmt: skip
+    noisy_quat = _pose_history(b, k, 0.7)
+    td = TensorDict({"joint_pos": torch.zeros(b, 16), "joint_target": torch.zeros(b, 16),
+                     "object_pos_obs": torch.full((b, 3), 0.01), "object_quat_obs": _pose_history(b, 1, 0.1)[:, 0],
+                     ("history", "joint_pos"): torch.zeros(b, k, 16), ("history", "joint_target"): torch.zeros(b, k, 16),
+                     ("history", "object_pos_obs"): torch.zeros(b, k, 3), ("history", "object_quat_obs"): noisy_quat,
+                     "goal_quat": _pose_history(b, 1, 1.0)[:, 0], "is_init": torch.ones(b, 1, dtype=torch.bool)},
+                    [b])  # fmt: skip
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = fed(td.clone())
+        manual = td.clone()
+        manual["history", "object_pos_obs"] = out["history", "estimate", "object_pos"]
+        manual["history", "object_quat_obs"] = out["history", "estimate", "object_quat"]
+        expected = actor(manual)["action"]
+        noisy_action = actor(td.clone())["action"]
+    # an untrained estimator starts from (and holds) the current noisy observation
+    assert torch.allclose(out["history", "estimate", "object_quat"][:, -1], td["object_quat_obs"], atol=1e-5)
+    assert torch.allclose(out["action"], expected) and not torch.allclose(out["action"], noisy_action)
+    assert torch.equal(out["history", "object_quat_obs"], noisy_quat)  # the env's history is untouched
+    assert ("next", "estimate", "features") in out.keys(include_nested=True)
+    with pytest.raises(ValueError, match="pose history"):
+        EstimateFedActor(StateEstimator(EstimatorConfig(pose_history=2)), actor, history_steps=k, latent_dim=8)
