@@ -120,7 +120,7 @@ def sweeps_config(options: Mapping | None) -> SweepsConfig:
     opts = dict(plain(options) or {})
     noise = dataclass_from(NoiseSweepConfig, opts.pop("noise", None))
     physics = dataclass_from(PhysicsSweepConfig, opts.pop("physics", None))
-    objects = opts.pop("objects", None) or {}
+    objects = dict(opts.pop("objects", None) or {})
     groups = {k: tuple(v) for k, v in (objects.pop("groups", None) or {}).items()}
     return dataclass_from(SweepsConfig, opts, noise=noise, physics=physics,
                           objects=dataclass_from(ObjectSweepConfig, objects, groups=groups))  # fmt: skip
