@@ -11,7 +11,7 @@ from torchrl.envs.utils import check_env_specs
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 from dexhier.render import DepthNoiseConfig, depth_metrics, raycast_depth
 
-N = 6
+N = 12
 # Shapes whose collision hull (what the ray cast sees) is exactly the render mesh; a round
 # object's 64-vertex hull lies up to ~1.5 mm inside its render mesh, which would be measured
 # as renderer error (the renderer draws the render mesh).
@@ -37,6 +37,8 @@ def _reference(env: RotationEnv, w: int, *, with_hand: bool = True) -> np.ndarra
 
 
 def test_depth_matches_ray_casting_with_finger_occlusion(env):
+    env.set_seed(0)  # fixed grasps and actions: the amount of finger occlusion is reproducible
+    torch.manual_seed(0)
     td = env.rollout(4, break_when_any_done=False)
     depth = td["next", "depth"][:, -1, 0].numpy()
     hidden = 0
@@ -60,6 +62,6 @@ def test_depth_spec_noise_and_reset(env):
     assert (td["depth"] == 0).all()  # every frame failed
     td = env.reset()
     fov = env.camera.renderer.camera.hfov_deg.clone()
-    env.reset(td.set("_reset", torch.tensor([[True], [False]] * 3)))
+    env.reset(td.set("_reset", torch.tensor([[True], [False]] * (N // 2))))
     new = env.camera.renderer.camera.hfov_deg
     assert torch.equal(new[1::2], fov[1::2]) and not torch.equal(new[::2], fov[::2])

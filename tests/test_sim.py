@@ -153,3 +153,19 @@ def test_fingertip_contacts_from_the_contact_list(scene, sim):
     touching = sim.geom_contacts(torch.as_tensor(scene.fingertip_geoms), scene.object_geom, max_dist=1e-3)
     assert touching.shape == (N, 4)
     assert (touching.sum(-1) >= 1).float().mean() >= 0.5  # cached grasps touch the object
+
+
+def test_per_world_variant_frames_reach_the_physics():
+    """Each world's object geom sits at its own variant's frame (here a 90° axis permutation)."""
+    scene = build_scene(SceneConfig(objects=("cylinder_tall", "cylinder_short")))
+    sim = BatchedSim(scene, SimConfig(num_worlds=scene.num_variants))
+    sim.kinematics()
+    g = scene.object_geom
+    for w in range(scene.num_variants):
+        mjm = scene.use_variant(int(sim.variant_ids[w]))
+        d = mujoco.MjData(mjm)
+        d.qpos[:] = sim.data.qpos[w].double().numpy()
+        mujoco.mj_kinematics(mjm, d)
+        np.testing.assert_allclose(sim.data.geom_xmat[w, g].numpy().reshape(-1), d.geom_xmat[g], atol=1e-5)
+    quats = scene.variant_rows["geom_quat"]
+    assert not np.allclose(quats[0], quats[-1])  # the two shapes really have different frames

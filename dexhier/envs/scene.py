@@ -135,7 +135,10 @@ class Scene:
 
         For classic MuJoCo tools (``mj_step`` parity checks, ``mj_ray`` references): besides the
         variant rows it widens the object body's bounding volume to the largest variant,
-        because ``mj_ray`` culls against it and it was sized for variant 0 at compile time.
+        because ``mj_ray`` culls against it and it was sized for variant 0 at compile time,
+        and it clears the object's "same frame" shortcuts: the compiler set them for variant
+        0's mesh frame, and classic MuJoCo would then ignore another variant's geom and
+        inertial frames (MuJoCo Warp has no such shortcut and always uses the rows).
         """
         mjm = mjm or self.mjm
         if not 0 <= v < self.num_variants:
@@ -143,6 +146,8 @@ class Scene:
         for name, kind in VARIANT_FIELDS:
             idx = self.object_geom if kind == "geom" else self.object_body
             getattr(mjm, name)[idx] = self.variant_rows[name][v]
+        mjm.geom_sameframe[self.object_geom] = 0
+        mjm.body_sameframe[self.object_body] = 0
         adr = mjm.body_bvhadr[self.object_body]
         rows = self.variant_rows
         reach = float((np.linalg.norm(rows["geom_pos"], axis=1) + np.linalg.norm(rows["body_ipos"], axis=1)
