@@ -53,6 +53,16 @@ def test_depth_matches_ray_casting_with_finger_occlusion(env):
     assert hidden > 20, "some fingers must hide part of the object for this test to mean anything"
 
 
+def test_depth_right_after_a_reset_uses_the_new_hand_pose(env):
+    env.set_seed(1)
+    env.rollout(3, break_when_any_done=False)  # the hands move away from their reset poses
+    td = env.reset()
+    depth = td["depth"][:, 0].numpy()
+    for w in range(N):
+        m = depth_metrics(depth[w], _reference(env, w))
+        assert m["iou"] >= 0.95, (w, m)
+
+
 def test_depth_spec_noise_and_reset(env):
     check_env_specs(env)
     noisy = RotationEnv(RotationConfig(num_worlds=2, scene=SCENE, depth=True,

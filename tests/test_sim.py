@@ -68,7 +68,8 @@ def test_masked_reset_touches_only_masked_worlds(scene, sim):
         assert torch.equal(getattr(sim.data, k)[~mask], v[~mask]), k
     assert torch.equal(sim.data.qpos[mask], new[mask])
     assert (sim.data.qvel[mask] == 0).all()
-    # poses follow the new qpos at once (the depth renderer reads them before the next step)
+    # poses follow the new qpos once kinematics ran (the env does so before rendering)
+    sim.kinematics()
     mjm = scene.use_variant(int(sim.variant_ids[0]))
     d = mujoco.MjData(mjm)
     d.qpos[:] = new[0].double().numpy()

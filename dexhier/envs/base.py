@@ -181,8 +181,8 @@ class InHandEnv(EnvBase):
         rotvec = cfg.object_rot_noise * torch.randn(pos.shape, generator=self._gen, device=self.device)
         self._obs["object_quat_obs"].copy_(quat_multiply(axis_angle_to_quat(rotvec), quat))
         if self.camera is not None:
-            # mj_step leaves geom poses from before its last integration: bring the hand's
-            # occluders to the same instant as the object pose the renderer reads
+            # mj_step leaves geom poses from before its last integration, and a reset leaves
+            # them at the old state: bring the hand's occluders to the object's instant
             self.sim.kinematics()
             self.camera.render()
 

@@ -204,7 +204,8 @@ class BatchedSim:
 
         Pure torch with ``torch.where`` (no host sync, no allocation of Warp arrays), so it
         can run inside a captured graph. ``qpos``: ``[num_worlds, nq]``; ``ctrl``:
-        ``[num_worlds, 16]``; rows of unmasked worlds are ignored.
+        ``[num_worlds, 16]``; rows of unmasked worlds are ignored. Body, geom and site poses
+        follow at the next step; call ``kinematics()`` to read them before that.
         """
         d = self.data
         mk = mask[:, None]
@@ -216,7 +217,6 @@ class BatchedSim:
         d.xfrc_applied.masked_fill_(mask[:, None, None], 0.0)
         d.time.masked_fill_(mask, 0.0)
         d.overflow.masked_fill_(mask, 0)
-        self.kinematics()  # geom/site poses of the new qpos (the renderer and checks read them)
 
     def kinematics(self) -> None:
         """Recomputes body, geom and site poses from ``qpos`` for every world (capturable)."""
