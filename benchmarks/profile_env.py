@@ -1,0 +1,73 @@
+"""Where a RotationEnv control step spends its time: a torch.profiler breakdown.
+
+Profiles ``steps`` calls of TorchRL's ``step_and_maybe_reset`` (random actions, natural
+resets) after a warm-up, and writes the top operators by device and by host time plus a
+Chrome trace. Companion of ``env_throughput.py`` for the "say where the time goes" part.
+
+    python benchmarks/profile_env.py --device cuda --worlds 16384 --out benchmarks/results
+    python benchmarks/profile_env.py --device cpu --worlds 8 --steps 3     # sanity run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import torch
+from torch.profiler import ProfilerActivity, profile, record_function
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import device_name, git_revision  # noqa: E402
+
+from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
+
+
+def _top(prof, key: str, rows: int) -> list[dict]:
+    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key), reverse=True)[:rows]
+    return [{"name": e.key, "calls": e.count, "device_us": e.device_time_total, "host_us": e.cpu_time_total,
+             "self_host_us": e.self_cpu_time_total} for e in events]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--worlds", type=int, default=16384)
+    p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--rows", type=int, default=25)
+    p.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    args = p.parse_args()
+    env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device))
+    gen = torch.Generator(device=args.device).manual_seed(0)
+    td = env.reset()
+
+    def step(t):
+        t["action"] = torch.rand(env.batch_size + (16,), generator=gen, device=args.device) * 2 - 1
+        return env.step_and_maybe_reset(t)[1]
+
+    for _ in range(5):
+        td = step(td)
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if args.device.startswith("cuda") else [])
+    with profile(activities=activities) as prof:
+        for _ in range(args.steps):
+            with record_function("control_step"):
+                td = step(td)
+        if args.device.startswith("cuda"):
+            torch.cuda.synchronize()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    slug = device_name(args.device).replace(" ", "-").lower()
+    prof.export_chrome_trace(str(out / f"profile_env-{slug}-trace.json"))
+    sort_key = "device_time_total" if args.device.startswith("cuda") else "cpu_time_total"
+    doc = {"benchmark": "profile_env", "device": device_name(args.device), "git": git_revision(),
+           "num_worlds": args.worlds, "steps": args.steps,
+           "by_device_time": _top(prof, sort_key, args.rows), "by_host_time": _top(prof, "cpu_time_total", args.rows)}
+    path = out / f"profile_env-{slug}.json"
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    print(prof.key_averages().table(sort_by=sort_key, row_limit=args.rows))
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
