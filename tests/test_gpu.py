@@ -73,3 +73,14 @@ def test_partial_reset_on_cuda():
     keep = ~mask[:, 0]
     assert torch.equal(after[keep], before[keep])
     assert not torch.equal(after[~keep], before[~keep])
+
+
+def test_depth_inside_the_captured_step():
+    """The depth image the graph produced equals an eager render of the same state."""
+    env = _env(RotationEnv, RotationConfig, depth=True)
+    td = env.rollout(3, break_when_any_done=False)
+    from_graph = td["next", "depth"][:, -1]
+    assert (from_graph > 0).any(dim=(-1, -2, -3)).float().mean() > 0.9  # objects are in view
+    env.sim.kinematics()
+    eager = env.camera.render().clone()
+    torch.testing.assert_close(from_graph, eager)
