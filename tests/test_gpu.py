@@ -78,8 +78,11 @@ def test_partial_reset_on_cuda():
 def test_depth_inside_the_captured_step():
     """The depth image the graph produced equals an eager render of the same state."""
     env = _env(RotationEnv, RotationConfig, depth=True)
-    td = env.rollout(3, break_when_any_done=False)
-    from_graph = td["next", "depth"][:, -1]
+    td = env.reset()
+    for _ in range(3):  # plain steps: no auto-reset may change the state after the last one
+        td["action"] = torch.zeros(64, 16, device="cuda")
+        td = env.step(td)["next"]
+    from_graph = td["depth"]
     assert (from_graph > 0).any(dim=(-1, -2, -3)).float().mean() > 0.9  # objects are in view
     env.sim.kinematics()
     eager = env.camera.render().clone()
