@@ -14,7 +14,7 @@ run env_throughput python benchmarks/env_throughput.py --device cuda --out "$out
 run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
 run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out"
 if [ -z "$quick" ]; then
-  run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out"
-  run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 4096 --minibatch 8192 --stages planner --depth --out "$out"
+  run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
+  run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 4096 --minibatch 8192 --stages planner --depth --out "$out/planner"
 fi
 echo "== exit codes"; for k in "${!rc[@]}"; do echo "$k ${rc[$k]}"; done
