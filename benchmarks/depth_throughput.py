@@ -55,7 +55,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import print_table, time_per_call, write_result  # noqa: E402
 
 from dexhier.envs.config import HORA_DEPTH_CAMERA, InHandConfig  # noqa: E402
-from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache  # noqa: E402
+from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, check_covers, set_grasp_qpos  # noqa: E402
 from dexhier.envs.objects import TRAIN_OBJECTS  # noqa: E402
 from dexhier.envs.scene import VARIANT_FIELDS, Scene, SceneConfig, build_scene  # noqa: E402
 from dexhier.render import (  # noqa: E402
@@ -97,17 +97,12 @@ def grasp_states(scene: Scene, num_worlds: int, *, seed: int = 0,
     rng = np.random.default_rng(seed)
     variant = np.arange(num_worlds) % scene.num_variants
     qpos = np.tile(scene.mjm.qpos0, (num_worlds, 1))
-    a = scene.object_qpos
+    check_covers(cache, scene)
     for v, var in enumerate(scene.variants):
-        rows = cache.grasps.get(var.mesh_name)
-        if rows is None or len(rows) == 0:
-            raise KeyError(f"the grasp cache {DEFAULT_CACHE} has no grasps for {var.mesh_name!r}")
-        if abs(cache.scales[var.mesh_name] - var.scale) > 1e-6:
-            raise ValueError(f"grasp cache scale of {var.mesh_name!r} differs from the scene's; use SceneConfig defaults")
+        rows = cache.grasps[var.mesh_name]
         worlds = np.nonzero(variant == v)[0]
-        g = rows[rng.integers(len(rows), size=len(worlds))].astype(np.float64)
-        qpos[worlds, :16] = g[:, :16]
-        qpos[worlds, a:a + 7] = g[:, 16:]
+        qpos[worlds] = set_grasp_qpos(qpos[worlds], rows[rng.integers(len(rows), size=len(worlds))].astype(np.float64),
+                                      scene.object_qpos)
     return qpos, variant
 
 

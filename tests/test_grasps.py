@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from dexhier.envs.config import HAND_CENTRE
-from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler
-from dexhier.envs.grasps import GraspGenConfig, generate_grasps
+from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler, set_grasp_qpos
+from dexhier.envs.grasps import GraspGenConfig, generate_grasps, validate_grasps
 from dexhier.envs.objects import ALL_OBJECTS
 from dexhier.envs.scene import SceneConfig, build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
@@ -22,11 +22,11 @@ def test_shipped_grasps_hold_for_two_seconds():
     sim = BatchedSim(scene, SimConfig(num_worlds=len(ids)), variant_ids=ids)
     cache = GraspCache.load(DEFAULT_CACHE)
     rng = np.random.default_rng(0)
-    qpos = sim.qpos0.expand(len(ids), -1).clone()
-    for w, v in enumerate(ids):
+    picks = []
+    for v in ids:
         rows = cache.grasps[scene.variants[v].mesh_name]
-        g = torch.as_tensor(rows[rng.integers(len(rows))])
-        qpos[w, :16], qpos[w, 16:23] = g[:16], g[16:]
+        picks.append(rows[rng.integers(len(rows))])
+    qpos = set_grasp_qpos(sim.qpos0.expand(len(ids), -1).clone(), torch.as_tensor(np.stack(picks)), scene.object_qpos)
     sim.reset_worlds(torch.ones(len(ids), dtype=torch.bool), qpos, qpos[:, :16])
     for _ in range(40):  # 40 control steps = 2 s
         sim.physics_step()
@@ -72,3 +72,17 @@ def test_generator_runs_and_round_trips(tmp_path):
         np.testing.assert_array_equal(back.grasps[k], cache.grasps[k])
         assert back.scales[k] == cache.scales[k]
     assert back.settings["generator"]["per_variant"] == 1
+
+
+def test_validation_keeps_holding_grasps_and_drops_the_rest():
+    cache = GraspCache.load(DEFAULT_CACHE)
+    rows = cache.grasps["apple_s0"][:3].copy()
+    rows[1, 18] = 0.45  # object released below the palm: it cannot be held
+    small = GraspCache({"apple_s0": rows, "apple_s1": cache.grasps["apple_s1"][:1],
+                        "apple_s2": cache.grasps["apple_s2"][:1]},
+                       {k: cache.scales[k] for k in ("apple_s0", "apple_s1", "apple_s2")}, cache.settings)
+    out = validate_grasps(small, SceneConfig(objects=("apple",)), hold_steps=5, drop_height=0.52,
+                          drop_depth=0.04, drop_radius=0.12, batch=8, device="cpu", progress=False)
+    kept = out.grasps["apple_s0"]
+    assert len(kept) == 2 and not (kept[:, 18] < 0.5).any()
+    assert out.settings["validated"]["of"] == 5

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache
+from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, set_grasp_qpos
 from dexhier.envs.randomization import DomainRandomizer, RandomizationConfig
 from dexhier.envs.scene import SceneConfig, build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
@@ -27,12 +27,8 @@ def sim(scene):
 
 def _grasp_states(scene, sim) -> torch.Tensor:
     cache = GraspCache.load(DEFAULT_CACHE)
-    qpos = sim.qpos0.expand(N, -1).clone()
-    for w in range(N):
-        g = cache.grasps[scene.variants[int(sim.variant_ids[w])].mesh_name][w]
-        qpos[w, :16] = torch.as_tensor(g[:16])
-        qpos[w, 16:23] = torch.as_tensor(g[16:])
-    return qpos
+    rows = np.stack([cache.grasps[scene.variants[int(sim.variant_ids[w])].mesh_name][w] for w in range(N)])
+    return set_grasp_qpos(sim.qpos0.expand(N, -1).clone(), torch.as_tensor(rows), scene.object_qpos)
 
 
 def test_parity_with_classic_mujoco(scene, sim):

@@ -20,7 +20,7 @@ from torchrl.envs import EnvBase
 from dexhier.envs.allegro import JOINT_RANGES, NUM_JOINTS
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.depth import EnvDepthCamera
-from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler
+from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler, set_grasp_qpos
 from dexhier.envs.metrics import METRIC_NAMES, SubstepMetrics
 from dexhier.envs.randomization import DomainRandomizer
 from dexhier.envs.scene import build_scene
@@ -139,10 +139,7 @@ class InHandEnv(EnvBase):
         """Per-world reset qpos ``[N, nq]`` and PD targets ``[N, 16]``."""
         qpos = self._canonical_qpos.expand(self.config.num_worlds, -1).clone()
         if self.grasps is not None:
-            a = self.scene.object_qpos
-            g = self.grasps.sample(self.sim.variant_ids, self._gen)
-            qpos[:, :16] = g[:, :16]
-            qpos[:, a:a + 7] = g[:, 16:]
+            set_grasp_qpos(qpos, self.grasps.sample(self.sim.variant_ids, self._gen), self.scene.object_qpos)
         return qpos, qpos[:, :16].clone()
 
     def _control_step(self) -> None:

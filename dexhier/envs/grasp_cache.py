@@ -64,6 +64,36 @@ class GraspCache:
                           {**self.settings, **other.settings})
 
 
+def check_covers(cache: GraspCache, scene: Scene) -> None:
+    """Raises unless ``cache`` has grasps for every variant of ``scene``, at its scale.
+
+    Raises:
+        KeyError / ValueError: a variant is missing, empty or at another scale, with the fix.
+    """
+    for v in scene.variants:
+        g = cache.grasps.get(v.mesh_name)
+        if g is None or len(g) == 0:
+            raise KeyError(
+                f"the grasp cache has no grasps for variant {v.mesh_name!r}; regenerate it with "
+                f"`python -m dexhier.envs.grasps --objects {v.object_name}`"
+            )
+        if abs(cache.scales[v.mesh_name] - v.scale) > 1e-6:
+            raise ValueError(
+                f"grasps for {v.mesh_name!r} were made at scale {cache.scales[v.mesh_name]:.5f} but the "
+                f"scene has {v.scale:.5f} (another SceneConfig.seed or scale_jitter); regenerate the cache"
+            )
+
+
+def set_grasp_qpos(qpos, rows, object_qpos: int):
+    """Writes grasp rows ``[N, 23]`` into ``qpos`` ``[N, nq]`` in place (torch or numpy) and returns it.
+
+    Joints take columns 0..15 of a row, the object's free joint (at ``object_qpos``) 16..22.
+    """
+    qpos[:, :16] = rows[:, :16]
+    qpos[:, object_qpos:object_qpos + 7] = rows[:, 16:]
+    return qpos
+
+
 class GraspSampler:
     """Draws a cached grasp for each reset world, on the env's device.
 
@@ -77,21 +107,9 @@ class GraspSampler:
     """
 
     def __init__(self, cache: GraspCache, scene: Scene, device: torch.device) -> None:
-        rows, counts = [], []
-        for v in scene.variants:
-            g = cache.grasps.get(v.mesh_name)
-            if g is None or len(g) == 0:
-                raise KeyError(
-                    f"the grasp cache has no grasps for variant {v.mesh_name!r}; regenerate it with "
-                    f"`python -m dexhier.envs.grasps --objects {v.object_name}`"
-                )
-            if abs(cache.scales[v.mesh_name] - v.scale) > 1e-6:
-                raise ValueError(
-                    f"grasps for {v.mesh_name!r} were made at scale {cache.scales[v.mesh_name]:.5f} but the "
-                    f"scene has {v.scale:.5f} (another SceneConfig.seed or scale_jitter); regenerate the cache"
-                )
-            rows.append(torch.as_tensor(g, dtype=torch.float32))
-            counts.append(len(g))
+        check_covers(cache, scene)
+        rows = [torch.as_tensor(cache.grasps[v.mesh_name], dtype=torch.float32) for v in scene.variants]
+        counts = [len(r) for r in rows]
         kmax = max(counts)
         self.table = torch.zeros(len(rows), kmax, GRASP_DIM, device=device)
         for i, r in enumerate(rows):

@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from dexhier.envs.allegro import JOINT_RANGES
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
-from dexhier.envs.grasp_cache import GraspCache
+from dexhier.envs.grasp_cache import GraspCache, set_grasp_qpos
 from dexhier.envs.objects import ALL_OBJECTS
 from dexhier.envs.scene import SceneConfig, build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
@@ -167,14 +167,12 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
         rows = np.stack([cache.grasps[scene.variants[v].mesh_name][i] for v, i in chunk])
         sim = BatchedSim(scene, SimConfig(num_worlds=len(chunk), device=device), variant_ids=ids)
         g = torch.as_tensor(rows, device=sim.torch_device)
-        qpos = sim.qpos0.expand(len(chunk), -1).clone()
-        a = scene.object_qpos
-        qpos[:, :16], qpos[:, a:a + 7] = g[:, :16], g[:, 16:]
-        sim.reset_worlds(torch.ones(len(chunk), dtype=torch.bool, device=sim.torch_device), qpos, qpos[:, :16])
+        qpos = set_grasp_qpos(sim.qpos0.expand(len(chunk), -1).clone(), g, scene.object_qpos)
         faulted = torch.zeros(len(chunk), dtype=torch.bool, device=sim.torch_device)
-        for _ in range(hold_steps):
-            sim.physics_step()
-            faulted |= sim.faults()
+        hold = _settle_runner(sim, GraspGenConfig(settle_steps=hold_steps), faulted)
+        sim.reset_worlds(torch.ones(len(chunk), dtype=torch.bool, device=sim.torch_device), qpos, qpos[:, :16])
+        faulted.zero_()  # the runner's CUDA warm-up may have stepped the worlds: start clean
+        hold()
         pos, _ = sim.object_pose()
         ok = ((pos[:, 2] > drop_height) & (pos[:, 2] > g[:, 18] - drop_depth)
               & ((pos[:, :2] - centre[:2].to(pos.device)).norm(dim=-1) < drop_radius) & ~faulted).cpu().numpy()
