@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from pathlib import Path
 
 import mujoco
@@ -99,12 +100,9 @@ def bench_cpu_mujoco(env: RotationEnv, *, nstep: int, nbatch: int) -> float:
     for i, q in enumerate(qpos):
         data.qpos[:] = q
         data.ctrl[:] = q[:16]
-        states[i] = 0.0
         mujoco.mj_getState(mjm, data, states[i], spec)
     ctrl = np.repeat(qpos[:, None, :16], nstep, axis=1)
     datas = [mujoco.MjData(mjm) for _ in range(nthread)]
-    import time
-
     with rollout.Rollout(nthread=nthread) as r:
         r.rollout(mjm, datas, states, ctrl[:, :2])  # warm-up
         t0 = time.perf_counter()
