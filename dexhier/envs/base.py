@@ -26,6 +26,7 @@ from dexhier.envs.randomization import DomainRandomizer
 from dexhier.envs.scene import build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
 from dexhier.modules.rotations import axis_angle_to_quat, quat_multiply
+from dexhier.specs import real_box
 
 PRIV_DIM = 9  # object position (3), scale, mass, friction, centre-of-mass offset (3)
 
@@ -97,7 +98,7 @@ class InHandEnv(EnvBase):
 
     def _make_spec(self) -> None:
         n = self.batch_size
-        vec = lambda w: Unbounded(shape=(*n, w), device=self.device)  # noqa: E731
+        vec = lambda w: real_box((*n, w), device=self.device)  # noqa: E731
         info = {k: vec(1) for k in (*self._reward_terms, *METRIC_NAMES)}
         info["sim_faults"] = Unbounded(shape=(*n, 1), dtype=torch.long, device=self.device)
         obs = {
@@ -108,11 +109,11 @@ class InHandEnv(EnvBase):
         }
         if self.camera is not None:
             cam = self.config.depth_renderer.camera
-            obs["depth"] = Unbounded(shape=(*n, 1, cam.height, cam.width), device=self.device)
+            obs["depth"] = real_box((*n, 1, cam.height, cam.width), device=self.device, low=0.0)
         obs.update(self._task_specs())
         self.observation_spec = Composite(obs, shape=n, device=self.device)
         self.action_spec = Bounded(-1.0, 1.0, shape=(*n, 16), device=self.device)
-        self.reward_spec = Unbounded(shape=(*n, 1), device=self.device)
+        self.reward_spec = real_box((*n, 1), device=self.device)
         flag = lambda: Categorical(2, shape=(*n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=n, device=self.device)
 

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import torch
-from torchrl.data import Unbounded
 
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
@@ -36,6 +35,7 @@ from dexhier.modules.rotations import (
     quat_multiply,
     quat_normalize,
 )
+from dexhier.specs import real_box
 
 GOAL_PROTOCOLS = ("so3", "single", "multi")
 
@@ -116,8 +116,8 @@ class ReorientEnv(InHandEnv):
 
     def _task_specs(self) -> dict:
         n = self.batch_size
-        return {"goal_quat": Unbounded(shape=(*n, 4), device=self.device),
-                "goal_distance": Unbounded(shape=(*n, 1), device=self.device)}
+        return {"goal_quat": real_box((*n, 4), device=self.device, low=-1.0, high=1.0),
+                "goal_distance": real_box((*n, 1), device=self.device, low=0.0)}
 
     def _task_reset(self, mask: torch.Tensor) -> None:
         _, quat = self.sim.object_pose()

@@ -24,10 +24,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from torchrl.data import Categorical, Unbounded
+from torchrl.data import Categorical
 
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
+from dexhier.specs import real_box
 
 COMMANDED_AXIS = "commanded_axis_id"  # reset input: the caller's axis per world (-1 = draw)
 AXES = torch.tensor([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=torch.float32)
@@ -81,7 +82,7 @@ class RotationEnv(InHandEnv):
 
     def _task_specs(self) -> dict:
         n = self.batch_size
-        return {"rot_axis": Unbounded(shape=(*n, 3), device=self.device),
+        return {"rot_axis": real_box((*n, 3), device=self.device, low=-1.0, high=1.0),
                 "rot_axis_id": Categorical(6, shape=n, device=self.device)}
 
     def _apply_reset_options(self, tensordict) -> None:

@@ -28,6 +28,8 @@ from tensordict.utils import NestedKey
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
 
+from dexhier.specs import real_box
+
 IS_INIT = "is_init"
 
 
@@ -41,7 +43,9 @@ def push_window(window: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
     return torch.cat([window[:, 1:], frame.unsqueeze(1)], dim=1)
 
 
-def reset_window(window: torch.Tensor, value: torch.Tensor, is_init: torch.Tensor | None) -> torch.Tensor:
+def reset_window(
+    window: torch.Tensor, value: torch.Tensor, is_init: torch.Tensor | None
+) -> torch.Tensor:
     """Where ``is_init [B, 1]`` is true, fill the whole window with ``value [B, *F]``."""
     if is_init is None:
         return window
@@ -69,21 +73,34 @@ def read_window(
     return window
 
 
+def _window_spec(shape: tuple[int, ...], dtype: torch.dtype):
+    # float windows as Bounded boxes: one row of bounds once batched (see dexhier.specs)
+    return (
+        real_box(shape, dtype=dtype)
+        if dtype.is_floating_point
+        else Unbounded(shape=shape, dtype=dtype)
+    )
+
+
 def make_window_primer(
-    shapes: Mapping[NestedKey, Sequence[int]], *, dtypes: Mapping[NestedKey, torch.dtype] | None = None
+    shapes: Mapping[NestedKey, Sequence[int]],
+    *,
+    dtypes: Mapping[NestedKey, torch.dtype] | None = None,
 ) -> TensorDictPrimer:
     """A ``TensorDictPrimer`` that zero-initialises each window key with its per-world shape."""
     dtypes = dtypes or {}
     spec = Composite(
         {
-            key: Unbounded(shape=tuple(shape), dtype=dtypes.get(key, torch.float32))
+            key: _window_spec(tuple(shape), dtypes.get(key, torch.float32))
             for key, shape in shapes.items()
         }
     )
     return TensorDictPrimer(spec, expand_specs=True)
 
 
-def read_state(tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor) -> torch.Tensor:
+def read_state(
+    tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor
+) -> torch.Tensor:
     """A single-step state ``[B, *F]`` at ``key``; missing or ``"is_init"`` → ``reset_value``."""
     state = tensordict.get(key, None)
     if state is None:

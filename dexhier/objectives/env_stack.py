@@ -17,7 +17,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
-from torchrl.data import Unbounded
 from torchrl.envs import (
     CatFrames,
     Compose,
@@ -32,6 +31,7 @@ from torchrl.envs import (
 )
 
 from dexhier.modules import keys
+from dexhier.specs import real_box
 
 
 @dataclass
@@ -58,7 +58,7 @@ class EnvStackConfig:
 
 def _blank_depth(env, hw: tuple[int, int]) -> TensorDictPrimer:
     # A primer sets the key at reset and carries it over at every step: constant zeros.
-    spec = Unbounded(shape=(1, *hw), device=env.device)
+    spec = real_box((1, *hw), device=env.device, low=0.0)
     return TensorDictPrimer({keys.DEPTH: spec}, default_value=0.0, expand_specs=True)
 
 

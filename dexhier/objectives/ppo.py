@@ -8,7 +8,7 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    keeps the value of its last observation, and ``("next", "done")`` cuts the trace.
 2. Optional value normalisation (``value_norm``): the critic learns running-normalised returns.
 3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
-   ``LazyTensorStorage`` on the batch's device), per-minibatch advantage standardisation,
+   ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads), per-minibatch advantage standardisation,
    clipped value loss, global gradient clipping and, optionally, HORA's adaptive-KL rate.
 
 Metrics come back as 0-d tensors (no host sync); call ``float()`` only when logging.
@@ -74,10 +74,22 @@ class PPOLearner:
                                                 lr_min=config.lr_min, lr_max=config.lr_max)
                          if config.adaptive_kl else None)  # fmt: skip
         self.minibatches_per_epoch = frames_per_batch // config.minibatch_size
+        self.buffer_keys = self._minibatch_keys()
         self.buffer = ReplayBuffer(
             storage=LazyTensorStorage(frames_per_batch, device=self.device),
             sampler=SamplerWithoutReplacement(drop_last=True), batch_size=config.minibatch_size,
         )  # fmt: skip
+
+    def _minibatch_keys(self) -> list:
+        """What the loss reads once GAE is done: its root in-keys and the GAE outputs.
+
+        The ``"next"`` entries only feed GAE, and the rest of a batch (depth frames, the env's
+        info, long histories no network reads) would only cost memory: at 16,384 worlds with
+        depth, a full copy of the planner batch is ~7 GB.
+        """
+        tk = self.loss.tensor_keys
+        root = [k for k in self.loss.in_keys if not (isinstance(k, tuple) and k[0] == "next")]
+        return list(dict.fromkeys([*root, tk.advantage, tk.value_target, tk.value]))
 
     @torch.no_grad()
     def compute_advantage(self, batch: TensorDictBase) -> TensorDictBase:
@@ -93,7 +105,7 @@ class PPOLearner:
         """One PPO update on a collected batch; returns mean metrics (0-d tensors)."""
         self.compute_advantage(batch)
         self.buffer.empty()
-        self.buffer.extend(batch.reshape(-1))
+        self.buffer.extend(batch.select(*self.buffer_keys).reshape(-1))
         sums: dict[str, torch.Tensor] = {}
         steps = self.config.epochs * self.minibatches_per_epoch
         for _ in range(steps):

@@ -206,6 +206,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                 bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{row['frames_per_s']:.0f}")
                 if logger is not None:
                     logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
+            del batch  # free it before the collector writes and clones the next one
             if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
                 os._exit(137)  # the test of resume: die like a killed process
             if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
