@@ -135,3 +135,16 @@ def test_sampler_is_deterministic_and_even() -> None:
     assert a.spacing < 2.0 * np.sqrt(mesh.area / 400)
     assert (a.clips[:, 0, 3] < 1.0).any()  # box edges produce clip lines
     assert mujoco is not None
+
+
+def test_samples_come_grouped_by_facing_so_gpu_warps_cull_together():
+    from dexhier.render.sampling import facing_order, sample_surface_points
+
+    s = sample_surface_points(trimesh.creation.icosphere(radius=0.03), 1024, seed=0)
+    cam = np.array([0.0, 0.0, 0.3], dtype=np.float32)
+    back = np.einsum("ij,ij->i", s.normals, s.points - cam) >= 0.0  # faces away from the camera
+    warps = back.reshape(-1, 32)
+    # about half the sphere faces away: sorted, ~half of the 32-sample warps are entirely culled
+    assert warps.all(axis=1).mean() >= 0.4, warps.all(axis=1).mean()
+    perm = facing_order(np.random.default_rng(0).normal(size=(100, 3)))
+    assert sorted(perm.tolist()) == list(range(100))

@@ -15,7 +15,7 @@ import trimesh
 from dexhier.render.clipping import NO_CLIP, sharp_edge_clips
 from dexhier.render.curvature import convex_curvature
 
-__all__ = ["SurfaceSamples", "sample_surface_points", "pack_variants"]
+__all__ = ["SurfaceSamples", "facing_order", "sample_surface_points", "pack_variants"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,8 @@ def sample_surface_points(
 
     Draws ``oversample * n`` area-uniform candidates, then keeps ``n`` of them by greedy
     farthest-point selection, which spreads them evenly and yields the covering radius
-    (``spacing``) as the largest distance from a candidate to its nearest kept sample.
+    (``spacing``) as the largest distance from a candidate to its nearest kept sample. The
+    samples come back in :func:`facing_order` (grouped by normal direction).
 
     Args:
         mesh: a triangle mesh in the object body frame (metres). Normals come from the faces,
@@ -108,6 +109,7 @@ def sample_surface_points(
         keep[k] = int(np.argmax(dist))
         np.minimum(dist, np.linalg.norm(cand - cand[keep[k]], axis=1), out=dist)
     spacing = float(dist.max())
+    keep = keep[facing_order(normals[keep])]
     points = cand[keep].astype(np.float32)
     normals = normals[keep].astype(np.float32)
     clips = None
@@ -117,6 +119,23 @@ def sample_surface_points(
     return SurfaceSamples(
         points=points, normals=normals, spacing=spacing, clips=clips, curvature=curvature
     )
+
+
+def facing_order(normals: np.ndarray) -> np.ndarray:
+    """Permutation that sorts samples along a Morton curve over their normal directions.
+
+    Why: the splat kernel runs one GPU thread per sample and drops back-facing ones at once.
+    Farthest-point selection leaves neighbouring samples on opposite sides of the object, so
+    every 32-thread warp mixed front and back faces and none could retire early; sorted by
+    normal, whole warps face away together (and front-facing neighbours write neighbouring
+    pixels). The order does not change the image (the z-buffer takes an atomic minimum).
+    """
+    q = np.clip(((np.asarray(normals, dtype=np.float64) + 1.0) * 511.5).astype(np.int64), 0, 1023)
+    code = np.zeros(len(q), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(code, kind="stable")
 
 
 def pack_variants(
