@@ -1,20 +1,33 @@
 #!/usr/bin/env bash
-# Every GPU check and benchmark of the project in one device call, results to $OUT (or ./gpu-out).
+# Every GPU check and benchmark of the project, results to $OUT (or ./gpu-out).
 # Usage on the device machine, after staging the packages (../shared/device/README.md):
-#   DEXHIER_GIT_REV=<rev> bash benchmarks/run_all_gpu.sh [quick]
-# Each step runs even if an earlier one failed; the summary lists the exit codes.
+#   DEXHIER_GIT_REV=<rev> bash benchmarks/run_all_gpu.sh [GROUP...]
+# Groups: tests env depth train (default: all four, in that order; each fits one 10-minute
+# device call after the first compile). Each step runs even if an earlier one failed, under
+# its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
 set -u
 out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
-quick=${1:-}
+groups=${*:-tests env depth train}
+limit=${STEP_TIMEOUT:-480}
 declare -A rc
-run() { local name=$1; shift; echo "== $name: $*"; "$@" > "$out/$name.log" 2>&1; rc[$name]=$?; tail -n 8 "$out/$name.log" | grep -v '^Module'; }
-run gpu_tests python -m pytest -q -m gpu tests
-run env_throughput python benchmarks/env_throughput.py --device cuda --out "$out"
-run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
-run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out"
-if [ -z "$quick" ]; then
-  run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
-  run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 4096 --minibatch 8192 --stages planner --depth --out "$out/planner"
-fi
+run() {
+  local name=$1; shift; echo "== $name: $*"; local t0=$SECONDS
+  timeout "$limit" "$@" > "$out/$name.log" 2>&1; rc[$name]=$?
+  tail -n 8 "$out/$name.log" | grep -v '^Module'; echo "   ($name: $((SECONDS - t0)) s, rc ${rc[$name]})"
+}
+for g in $groups; do
+  case $g in
+    tests) run gpu_tests python -m pytest -q -m gpu tests ;;
+    env)
+      run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 4096 16384 --out "$out"
+      run env_solver_10_5 python benchmarks/env_throughput.py --device cuda --worlds 16384 --iterations 10 --ls-iterations 5 --tag solver-10-5 --out "$out"
+      run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out" ;;
+    depth) run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out" ;;
+    train)
+      run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
+      run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner" ;;
+    *) echo "unknown group $g (tests env depth train)"; exit 2 ;;
+  esac
+done
 echo "== exit codes"; for k in "${!rc[@]}"; do echo "$k ${rc[$k]}"; done

@@ -3,7 +3,8 @@
     python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher planner
     python benchmarks/train_throughput.py --device cpu --num-worlds 4 --iterations 2   # smoke
 
-Env-only: the same transformed env stepped with zero actions (``env.step`` + ``step_mdp``).
+Env-only: the same transformed env stepped as the collector steps it (``step_and_maybe_reset``,
+auto-resets included) with zero actions in place of the policy.
 Train: the stage's ``train`` loop (Collector + learner update) for ``--iterations``. The
 planner row runs the full pipeline: student skill (depth when the env renders it), planner,
 PPO update. Writes ``benchmarks/results/train_throughput-<card>-<date>.json``.
@@ -28,7 +29,6 @@ from common import print_table, write_result  # noqa: E402
 from stages.planner import build_planner_stage  # noqa: E402
 from stages.runner import loop_config, quiet_warp  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
-from torchrl.envs.utils import step_mdp  # noqa: E402
 
 from dexhier.objectives import train  # noqa: E402
 
@@ -41,14 +41,16 @@ def _sync(device: torch.device) -> None:
 
 
 def env_frames_per_s(env, steps: int) -> float:
+    """The transformed env stepped as the collector steps it (``step_and_maybe_reset``, so
+    finished episodes are reset), with zero actions instead of a policy."""
     td = env.reset()
-    td.set("action", torch.zeros(*env.batch_size, 16, device=env.device))
+    action = torch.zeros(*env.batch_size, 16, device=env.device)
     for _ in range(2):
-        td = step_mdp(env.step(td), keep_other=True, exclude_action=False)
+        _, td = env.step_and_maybe_reset(td.set("action", action))
     _sync(env.device)
     t0 = time.perf_counter()
     for _ in range(steps):
-        td = step_mdp(env.step(td), keep_other=True, exclude_action=False)
+        _, td = env.step_and_maybe_reset(td.set("action", action))
     _sync(env.device)
     return steps * env.batch_size[0] / (time.perf_counter() - t0)
 
