@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import print_table, time_per_call, write_result  # noqa: E402
 
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig  # noqa: E402
+from dexhier.envs.allegro import HandConfig  # noqa: E402
 from dexhier.envs.sim import BatchedSim, SimConfig  # noqa: E402
 
 
@@ -121,6 +122,9 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=SceneConfig().iterations, help="solver iterations")
     p.add_argument("--ls-iterations", type=int, default=SceneConfig().ls_iterations)
     p.add_argument("--ccd-iterations", type=int, default=None)
+    p.add_argument("--no-multiccd", action="store_true", help="one contact point per convex pair")
+    p.add_argument("--skip-cpu", action="store_true", help="skip the classic MuJoCo row")
+    p.add_argument("--no-self-collision", action="store_true", help="finger links do not collide with each other")
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--raw-episode", type=int, default=32,
                    help="raw physics: control steps before a world goes back to its grasp")
@@ -135,18 +139,21 @@ def main() -> None:
     for n in args.worlds:
         cache = None if args.grasp_cache == "none" else args.grasp_cache
         scene = SceneConfig(iterations=args.iterations, ls_iterations=args.ls_iterations,
-                            ccd_iterations=args.ccd_iterations)
+                            ccd_iterations=args.ccd_iterations, multiccd=not args.no_multiccd,
+                            hand=HandConfig(self_collision=not args.no_self_collision))
         env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache, scene=scene))
         t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
         t_graph = bench_env_graph(env, device=args.device, warmup=warmup, iters=iters)
         t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=args.raw_episode)
         t_hold = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=False, episode=args.raw_episode)
-        cpu = bench_cpu_mujoco(env, nstep=60 if args.quick else 600, nbatch=min(n, 256))
+        cpu = None if args.skip_cpu else bench_cpu_mujoco(env, nstep=60 if args.quick else 600, nbatch=min(n, 256))
         rows.append({
             "num_worlds": n,
             "iterations": args.iterations,
             "ls_iterations": args.ls_iterations,
             "ccd_iterations": int(env.scene.mjm.opt.ccd_iterations),
+            "multiccd": scene.multiccd,
+            "self_collision": scene.hand.self_collision,
             "raw_episode": args.raw_episode,
             "env_control_steps_per_s": n / t_env,
             "raw_control_steps_per_s": n / t_raw,

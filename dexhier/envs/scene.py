@@ -53,6 +53,8 @@ class SceneConfig:
         impratio: friction-to-normal impedance ratio (elliptic cones).
         ccd_iterations: iterations of the convex (GJK/EPA) collision search for the mesh
             object; None keeps MuJoCo's default.
+        multiccd: several contact points per flat convex contact (MuJoCo's multi-CCD, on by
+            default); off gives one point per geom pair, a cheaper narrow phase.
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS
@@ -65,6 +67,7 @@ class SceneConfig:
     cone: str = "pyramidal"
     impratio: float = 1.0
     ccd_iterations: int | None = None
+    multiccd: bool = True
 
     def __post_init__(self) -> None:
         if not self.objects:
@@ -167,6 +170,8 @@ def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]
     spec.option.impratio = cfg.impratio
     if cfg.ccd_iterations is not None:
         spec.option.ccd_iterations = cfg.ccd_iterations
+    if not cfg.multiccd:
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
     spec.option.gravity = [0.0, 0.0, -9.81]
     add_allegro_hand(spec, cfg.hand)
     for name, (verts, faces) in meshes.items():

@@ -158,7 +158,11 @@ def splat_objects(
             if t < NO_HIT:
                 q = t * d - c
                 if wp.dot(q, q) <= r2 and wp.dot(q, m0) <= c0[3] and wp.dot(q, m1) <= c1[3]:
-                    wp.atomic_min(zbuf, w, j * width + i, wp.int32(t * inv_quantum))
+                    key = wp.int32(t * inv_quantum)
+                    # a plain load first skips the atomic where a nearer surfel already won;
+                    # exact, since stored keys only decrease (a stale load is never too small)
+                    if key < zbuf[w, j * width + i]:
+                        wp.atomic_min(zbuf, w, j * width + i, key)
 
 
 @wp.kernel(enable_backward=False)
