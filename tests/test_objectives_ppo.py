@@ -93,3 +93,27 @@ def test_adaptive_kl_schedule_rules():
     for _ in range(10):
         sched.step(torch.tensor(0.0))
     assert float(opt.param_groups[0]["lr"]) == pytest.approx(1e-2)  # clamped at lr_max
+
+
+@pytest.mark.parametrize("exact", [True, False])
+def test_exact_resume_resets_each_segment_and_the_other_mode_runs_through(tmp_path, exact):
+    cfg = PPOConfig(lr=1e-3, epochs=1, minibatch_size=32, adaptive_kl=False)
+    parts = _parts(8, 4, cfg)
+    base = parts.env.base_env
+    full_resets = []
+    original = base._reset
+
+    def counting_reset(td=None, **kw):
+        if td is None or "_reset" not in td.keys():  # a fresh collector's reset, not an episode end
+            full_resets.append(True)
+        return original(td, **kw)
+
+    base._reset = counting_reset
+    loop = LoopConfig(total_frames=8 * 4 * 6, frames_per_batch=8 * 4, checkpoint_every=2, out_dir=str(tmp_path),
+                      progress=False, exact_resume=exact)  # fmt: skip
+    result = train(parts, loop)
+    assert result.iterations == 6
+    # exact: one fresh collector (a full reset) per 2-iteration segment; else one for the run
+    assert len(full_resets) == (3 if exact else 1), len(full_resets)
+    state = torch.load(tmp_path / "latest.pt", weights_only=False)
+    assert state["iteration"] == 6 and state["exact_resume"] is exact

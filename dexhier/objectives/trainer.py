@@ -10,6 +10,12 @@ and a new ``Collector`` resets every world. A checkpoint is written at each segm
 so ``resume`` from it continues exactly as the uninterrupted run did. A stop for the
 wall-clock budget (``max_minutes``) checkpoints mid-segment; resuming from that one restarts
 the segment there (marked ``exact_resume=False``, with a warning).
+
+The price of exact resume is that every world restarts from a fresh grasp at each segment,
+which shows as a saw-tooth in episode length and reward. ``exact_resume=False`` keeps one
+collector (and the worlds' episodes) running for the whole run and still checkpoints every
+``checkpoint_every`` iterations; resuming such a checkpoint restarts the env there (with a
+warning), so the resumed run is close to, not identical with, an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -92,6 +98,8 @@ class LoopConfig:
         keep_checkpoints: keep ``ckpt_<it>.pt`` files besides ``latest.pt``.
         crash_after_iteration: testing aid: hard-exit (``os._exit``, like a kill) right after
             finishing this iteration, without a final checkpoint.
+        exact_resume: reset the env at every segment so a resumed run equals an
+            uninterrupted one (see the module docstring); False runs the episodes through.
     """
 
     total_frames: int
@@ -106,6 +114,7 @@ class LoopConfig:
     progress: bool = True
     keep_checkpoints: bool = False
     crash_after_iteration: int | None = None
+    exact_resume: bool = True
     config: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -179,7 +188,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
     checkpoint, stopped = None, False
     while it < total and not stopped:
-        seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total)
+        next_boundary = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total)
+        seg_end = next_boundary if loop.exact_resume else total  # this collector's last iteration
         seed = segment_seed(loop.seed, it)
         torch.manual_seed(seed)
         parts.env.set_seed(seed)
@@ -207,6 +217,10 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                 if logger is not None:
                     logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
             del batch  # free it before the collector writes and clones the next one
+            if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
+                checkpoint = save_checkpoint(_state(parts, loop, it, curve, exact=False), loop.out_dir,
+                                             iteration=it, keep_every=loop.keep_checkpoints)  # fmt: skip
+                write_curve(curve, loop.out_dir)
             if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
                 os._exit(137)  # the test of resume: die like a killed process
             if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
@@ -214,7 +228,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                 break
             t_collect = time.perf_counter()
         collector.shutdown(close_env=False)
-        checkpoint = save_checkpoint(_state(parts, loop, it, curve, exact=not stopped), loop.out_dir,
+        exact = loop.exact_resume and not stopped
+        checkpoint = save_checkpoint(_state(parts, loop, it, curve, exact=exact), loop.out_dir,
                                      iteration=it, keep_every=loop.keep_checkpoints)  # fmt: skip
         write_curve(curve, loop.out_dir)
         if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:

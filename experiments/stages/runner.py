@@ -41,7 +41,8 @@ def loop_config(cfg: DictConfig, frames_per_batch: int) -> LoopConfig:
         checkpoint_every=int(cfg.checkpoint_every), out_dir=str(cfg.out_dir), seed=int(cfg.seed),
         resume=cfg.resume, max_minutes=cfg.max_minutes, log_every=int(cfg.log_every),
         exploration=str(cfg.get("exploration", "random")), progress=bool(cfg.progress),
-        crash_after_iteration=cfg.crash_after_iteration, config=OmegaConf.to_container(cfg, resolve=True),
+        crash_after_iteration=cfg.crash_after_iteration, exact_resume=bool(cfg.get("exact_resume", True)),
+        config=OmegaConf.to_container(cfg, resolve=True),
     )  # fmt: skip
 
 

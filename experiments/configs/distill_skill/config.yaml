@@ -14,6 +14,7 @@ logger: auto              # auto (wandb if installed, else csv) | wandb | csv | 
 total_frames: 2048        # env frames = worlds x steps
 horizon: 8                # control steps per world per iteration
 checkpoint_every: 2       # iterations per checkpoint segment (see dexhier.objectives.trainer)
+exact_resume: true       # reset the env each checkpoint segment so resume= is exact; false runs episodes through (no saw-tooth)
 log_every: 1
 max_minutes: null         # wall-clock budget: checkpoint and stop when spent
 progress: true
