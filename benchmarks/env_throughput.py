@@ -3,7 +3,9 @@
 Per world count: the env (TorchRL ``step_and_maybe_reset`` with random actions, the whole
 control step in a CUDA graph), raw ``mujoco_warp.step`` ×6 of the same model captured as a
 graph from the same grasp states with targets moving like the env's random actions (and, for
-reference, held still), the env's captured step alone, and classic MuJoCo (``mujoco.rollout``
+reference, held still), the env's captured step alone, physics alone against the env's step
+from the very same states (``same_state_*``: the env's own cost without the workload
+difference between its held grasps and the raw worlds), and classic MuJoCo (``mujoco.rollout``
 on every CPU core) on the same model and states. Writes ``benchmarks/results/env_throughput-<card>-<date>.json``.
 
     python benchmarks/env_throughput.py --device cuda --worlds 1024 4096 16384
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -60,6 +63,66 @@ def bench_env_graph(env: RotationEnv, *, device: str, warmup: int, iters: int) -
         env._run_reset()
 
     return time_per_call(step, device=device, warmup=warmup, iters=iters)
+
+
+class SimSnapshot:
+    """Copies of the state a MuJoCo Warp step reads (everything else it derives from these)."""
+
+    FIELDS = ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "qfrc_applied", "xfrc_applied", "time")
+
+    def __init__(self, sim: BatchedSim):
+        self.sim = sim
+        self.saved = {k: getattr(sim.data, k).clone() for k in self.FIELDS}
+
+    def save(self) -> None:
+        for k, v in self.saved.items():
+            v.copy_(getattr(self.sim.data, k))
+
+    def restore(self) -> None:
+        for k, v in self.saved.items():
+            getattr(self.sim.data, k).copy_(v)
+
+
+def bench_physics_share(env: RotationEnv, *, device: str, warmup: int, iters: int) -> tuple[float, float]:
+    """Seconds per control step of physics alone and of the env's step, from the same states.
+
+    Each iteration snapshots the env's simulation state, runs only the 6 physics substeps (a
+    graph captured on the env's own model, randomization included), restores the snapshot and
+    runs the env's captured step and reset from it. The two see the same contacts, so
+    ``1 - physics / env`` is the env's own cost, free of the workload difference between the
+    env's held grasps and the raw baseline's worlds.
+    """
+    sim = env.sim
+    env.reset()
+    gen = torch.Generator(device=device).manual_seed(0)
+    snap = SimSnapshot(sim)
+    save, restore = snap.save, snap.restore
+    physics = sim.capture(sim.physics_step)
+    restore()
+    cuda = device.startswith("cuda")
+    t_phys, t_env = [], []
+    for i in range(warmup + iters):
+        env._action.uniform_(-1.0, 1.0, generator=gen)
+        save()
+        marks = [torch.cuda.Event(enable_timing=True) for _ in range(4)] if cuda else []
+        t0 = marks[0].record() if cuda else time.perf_counter()
+        physics()
+        t1 = marks[1].record() if cuda else time.perf_counter()
+        restore()
+        t2 = marks[2].record() if cuda else time.perf_counter()
+        env._run_step()
+        env._reset_mask.copy_(env._terminated | env._truncated)
+        env._run_reset()
+        t3 = marks[3].record() if cuda else time.perf_counter()
+        if i < warmup:
+            continue
+        if cuda:
+            torch.cuda.synchronize()
+            t0, t1, t2, t3 = (0.0, marks[0].elapsed_time(marks[1]) / 1e3,
+                              marks[0].elapsed_time(marks[2]) / 1e3, marks[0].elapsed_time(marks[3]) / 1e3)
+        t_phys.append(t1 - t0)
+        t_env.append(t3 - t2)
+    return statistics.median(t_phys), statistics.median(t_env)
 
 
 def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving: bool, episode: int) -> float:
@@ -146,6 +209,7 @@ def main() -> None:
         t_graph = bench_env_graph(env, device=args.device, warmup=warmup, iters=iters)
         t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=args.raw_episode)
         t_hold = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=False, episode=args.raw_episode)
+        t_same_phys, t_same_env = bench_physics_share(env, device=args.device, warmup=warmup, iters=iters)
         cpu = None if args.skip_cpu else bench_cpu_mujoco(env, nstep=60 if args.quick else 600, nbatch=min(n, 256))
         rows.append({
             "num_worlds": n,
@@ -160,6 +224,9 @@ def main() -> None:
             "overhead": 1.0 - t_raw / t_env,
             "cpu_mujoco_control_steps_per_s": cpu,
             "env_graph_control_steps_per_s": n / t_graph,
+            "same_state_physics_control_steps_per_s": n / t_same_phys,
+            "same_state_env_graph_control_steps_per_s": n / t_same_env,
+            "same_state_overhead": 1.0 - t_same_phys / t_same_env,
             "raw_hold_control_steps_per_s": n / t_hold,
             "sim_faults": int(env.fault_count.item()),
         })

@@ -1,0 +1,40 @@
+"""The env benchmark's same-state comparison really starts both runs from the same state."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from env_throughput import SimSnapshot, bench_physics_share  # noqa: E402
+
+from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
+
+
+def _env() -> RotationEnv:
+    env = RotationEnv(RotationConfig(num_worlds=4, device="cpu"))
+    env.set_seed(3)
+    env.reset()
+    return env
+
+
+def test_physics_detour_then_restore_leaves_the_env_step_unchanged():
+    plain, detour = _env(), _env()
+    for env in (plain, detour):
+        env._action.fill_(0.5)
+    snap = SimSnapshot(detour.sim)
+    snap.save()
+    detour.sim.physics_step()  # the benchmark's physics-only run
+    assert not torch.equal(detour.sim.data.qpos, plain.sim.data.qpos)
+    snap.restore()
+    plain._run_step()
+    detour._run_step()
+    torch.testing.assert_close(detour.sim.data.qpos, plain.sim.data.qpos, rtol=0, atol=1e-6)
+
+
+def test_physics_share_times_both_parts():
+    t_phys, t_env = bench_physics_share(_env(), device="cpu", warmup=1, iters=2)
+    assert 0.0 < t_phys and 0.0 < t_env
