@@ -86,3 +86,15 @@ def test_validation_keeps_holding_grasps_and_drops_the_rest():
     kept = out.grasps["apple_s0"]
     assert len(kept) == 2 and not (kept[:, 18] < 0.5).any()
     assert out.settings["validated"]["of"] == 5
+
+
+def test_validate_cli_samples_and_takes_the_physics_switches(tmp_path, capsys):
+    from dexhier.envs.grasps import main
+
+    out = tmp_path / "checked.npz"
+    main(["--validate", str(DEFAULT_CACHE), "--objects", "tennis_ball", "--sample", "2", "--hold-steps", "3",
+          "--device", "cpu", "--num-worlds", "8", "--no-multiccd", "--no-self-collision", "--out", str(out)])
+    checked = GraspCache.load(out)
+    v = checked.settings["validated"]
+    assert v["of"] == 6 and v["multiccd"] is False and v["self_collision"] is False  # 2 grasps x 3 scales
+    assert "kept" in capsys.readouterr().out

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from dexhier.envs.allegro import JOINT_RANGES
+from dexhier.envs.allegro import JOINT_RANGES, HandConfig
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.grasp_cache import GraspCache, set_grasp_qpos
 from dexhier.envs.objects import ALL_OBJECTS
@@ -184,7 +184,9 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
     grasps = {k: np.stack(v) if v else np.zeros((0, 23), np.float32) for k, v in kept.items()}
     total, n_kept = len(pairs), sum(len(v) for v in grasps.values())
     settings = {**cache.settings, "validated": {"hold_steps": hold_steps, "drop_depth": drop_depth,
-                                                "kept": n_kept, "of": total, "device": device}}
+                                                "kept": n_kept, "of": total, "device": device,
+                                                "multiccd": scene_cfg.multiccd,
+                                                "self_collision": scene_cfg.hand.self_collision}}
     return GraspCache(grasps, {k: cache.scales[k] for k in grasps}, settings)
 
 
@@ -199,10 +201,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--validate", metavar="CACHE", help="re-check an existing cache (keep what holds) instead")
     p.add_argument("--hold-steps", type=int, default=40, help="with --validate: control steps to hold")
+    p.add_argument("--sample", type=int, default=None,
+                   help="with --validate: check only the first N grasps of each variant (a quick hold rate)")
+    p.add_argument("--no-multiccd", action="store_true", help="physics with SceneConfig(multiccd=False)")
+    p.add_argument("--no-self-collision", action="store_true", help="physics with HandConfig(self_collision=False)")
     args = p.parse_args(argv)
+    scene_cfg = SceneConfig(objects=tuple(args.objects), multiccd=not args.no_multiccd,
+                            hand=HandConfig(self_collision=not args.no_self_collision))
     if args.validate:
         env_defaults = InHandConfig()  # the env's own drop checks
-        cache = validate_grasps(GraspCache.load(args.validate), SceneConfig(objects=tuple(args.objects)),
+        cache = GraspCache.load(args.validate)
+        if args.sample is not None:
+            cache = GraspCache({k: v[:args.sample] for k, v in cache.grasps.items()}, cache.scales, cache.settings)
+        cache = validate_grasps(cache, scene_cfg,
                                 hold_steps=args.hold_steps, drop_height=env_defaults.drop_height,
                                 drop_depth=env_defaults.drop_depth, drop_radius=env_defaults.drop_radius,
                                 batch=args.num_worlds, device=args.device)
@@ -210,7 +221,7 @@ def main(argv: list[str] | None = None) -> None:
         v = cache.settings["validated"]
         print(f"kept {v['kept']} of {v['of']} grasps -> {args.out}")
         return
-    cache = generate_grasps(SceneConfig(objects=tuple(args.objects)),
+    cache = generate_grasps(scene_cfg,
                             GraspGenConfig(per_variant=args.per_variant, max_rounds=args.max_rounds),
                             num_worlds=args.num_worlds, device=args.device, seed=args.seed)
     cache.save(args.out)
