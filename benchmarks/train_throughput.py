@@ -55,17 +55,26 @@ def env_frames_per_s(env, steps: int) -> float:
     return steps * env.batch_size[0] / (time.perf_counter() - t0)
 
 
-def measure(stage: str, args) -> dict:
-    config_name, build = STAGES[stage]
+def stage_config(stage: str, args):
+    """The stage's hydra config with the benchmark's sizes (an untrained skill for the planner)."""
     overrides = [f"preset={args.preset}", f"device={args.device}", f"env.num_worlds={args.num_worlds}",
                  f"horizon={args.horizon}", f"ppo.minibatch_size={args.minibatch}", "logger=none", "progress=false",
                  f"env.depth={str(args.depth).lower()}"]  # fmt: skip
     if stage == "planner":
         overrides.append("skill.allow_untrained=true")
-    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / config_name), version_base="1.3"):
-        cfg = compose("config", overrides=overrides)
-    device = torch.device(args.device)
-    parts = build(cfg, device)
+    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / STAGES[stage][0]), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def build_stage(stage: str, args):
+    """``StageParts`` of ``stage`` ("teacher" or "planner") at the benchmark's sizes."""
+    quiet_warp()
+    return STAGES[stage][1](stage_config(stage, args), torch.device(args.device))
+
+
+def measure(stage: str, args) -> dict:
+    cfg = stage_config(stage, args)
+    parts = STAGES[stage][1](cfg, torch.device(args.device))
     fpb = args.num_worlds * args.horizon
     env_fps = env_frames_per_s(parts.env, steps=args.env_steps)
     with tempfile.TemporaryDirectory() as tmp:

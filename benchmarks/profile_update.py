@@ -1,0 +1,83 @@
+"""Where a PPO update spends its time: a torch.profiler breakdown of ``learner.update``.
+
+Builds a stage (as ``train_throughput.py`` does), collects one batch, warms the update up once,
+then profiles one more update and writes the top operators by device and by host time, with
+the host time per minibatch step. Companion of ``train_throughput.py`` for the update half.
+
+    python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher
+    python benchmarks/profile_update.py --device cpu --num-worlds 4 --minibatch 16   # sanity run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import torch
+from torch.profiler import ProfilerActivity, profile
+from torchrl.collectors import Collector
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from common import device_name, git_revision  # noqa: E402
+from train_throughput import build_stage  # noqa: E402
+
+
+def _top(prof, key: str, rows: int) -> list[dict]:
+    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key), reverse=True)[:rows]
+    return [{"name": e.key, "calls": e.count, "device_us": e.device_time_total, "host_us": e.cpu_time_total,
+             "self_host_us": e.self_cpu_time_total} for e in events]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--stage", default="teacher", choices=["teacher", "planner"])
+    p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
+    p.add_argument("--num-worlds", type=int, default=16384)
+    p.add_argument("--horizon", type=int, default=8)
+    p.add_argument("--minibatch", type=int, default=32768)
+    p.add_argument("--depth", action="store_true")
+    p.add_argument("--rows", type=int, default=25)
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = p.parse_args()
+    args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    parts = build_stage(args.stage, args)
+    frames = args.num_worlds * args.horizon
+    collector = Collector(parts.env, parts.policy, frames_per_batch=frames, total_frames=frames,
+                          auto_register_policy_transforms=False)  # fmt: skip
+    batch = next(iter(collector))
+    collector.shutdown(close_env=False)
+    cuda = args.device.startswith("cuda")
+    parts.learner.update(batch.clone())  # warm-up: allocations, kernels, the buffer
+    if cuda:
+        torch.cuda.synchronize()
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
+    with profile(activities=activities) as prof:
+        t0 = time.perf_counter()
+        parts.learner.update(batch)
+        if cuda:
+            torch.cuda.synchronize()
+        wall = time.perf_counter() - t0
+    steps = parts.learner.config.epochs * parts.learner.minibatches_per_epoch
+    sort_key = "device_time_total" if cuda else "cpu_time_total"
+    doc = {"benchmark": "profile_update", "device": device_name(args.device), "git": git_revision(),
+           "stage": args.stage, "num_worlds": args.num_worlds, "minibatch": args.minibatch,
+           "minibatch_steps": steps, "update_s": wall, "ms_per_minibatch_step": 1e3 * wall / steps,
+           "by_device_time": _top(prof, sort_key, args.rows), "by_host_time": _top(prof, "cpu_time_total", args.rows)}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    slug = device_name(args.device).replace(" ", "-").lower()
+    path = out / f"profile_update-{args.stage}-{slug}.json"
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    print(prof.key_averages().table(sort_by=sort_key, row_limit=args.rows))
+    print(f"update {wall:.3f} s, {steps} minibatch steps, {1e3 * wall / steps:.2f} ms each -> {path}")
+    parts.env.close()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,26 @@
+"""The training benchmarks run end to end on the CPU and write their JSON (they must not rot)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(script: str, *args: str) -> None:
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--device", "cpu", "--num-worlds", "4",
+                    "--minibatch", "16", *args], check=True, cwd=ROOT, capture_output=True, timeout=600)  # fmt: skip
+
+
+def test_train_throughput_and_update_profile_write_results(tmp_path):
+    _run("train_throughput.py", "--iterations", "1", "--env-steps", "2", "--stages", "teacher", "--out", str(tmp_path))
+    (result,) = tmp_path.glob("train_throughput-*.json")
+    row = json.loads(result.read_text())["rows"][0]
+    assert row["stage"] == "teacher" and row["train_frames_per_s"] > 0 and row["env_frames_per_s"] > 0
+    _run("profile_update.py", "--stage", "planner", "--depth", "--out", str(tmp_path))
+    (profile,) = tmp_path.glob("profile_update-planner-*.json")
+    doc = json.loads(profile.read_text())
+    assert doc["minibatch_steps"] >= 1 and doc["ms_per_minibatch_step"] > 0 and doc["by_host_time"]
