@@ -63,3 +63,10 @@ def print_table(rows: list[dict]) -> None:
     print(" | ".join(keys))
     for r in rows:
         print(" | ".join(f"{r[k]:.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys))
+
+
+def top_ops(prof, key: str, rows: int) -> list[dict]:
+    """The ``rows`` largest operators of a ``torch.profiler`` run by ``key`` (e.g. ``cpu_time_total``)."""
+    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key), reverse=True)[:rows]
+    return [{"name": e.key, "calls": e.count, "device_us": e.device_time_total, "host_us": e.cpu_time_total,
+             "self_host_us": e.self_cpu_time_total} for e in events]

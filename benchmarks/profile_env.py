@@ -19,15 +19,9 @@ import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import device_name, git_revision  # noqa: E402
+from common import device_name, git_revision, top_ops  # noqa: E402
 
 from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
-
-
-def _top(prof, key: str, rows: int) -> list[dict]:
-    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key), reverse=True)[:rows]
-    return [{"name": e.key, "calls": e.count, "device_us": e.device_time_total, "host_us": e.cpu_time_total,
-             "self_host_us": e.self_cpu_time_total} for e in events]
 
 
 def main() -> None:
@@ -62,7 +56,7 @@ def main() -> None:
     sort_key = "device_time_total" if args.device.startswith("cuda") else "cpu_time_total"
     doc = {"benchmark": "profile_env", "device": device_name(args.device), "git": git_revision(),
            "num_worlds": args.worlds, "steps": args.steps,
-           "by_device_time": _top(prof, sort_key, args.rows), "by_host_time": _top(prof, "cpu_time_total", args.rows)}
+           "by_device_time": top_ops(prof, sort_key, args.rows), "by_host_time": top_ops(prof, "cpu_time_total", args.rows)}
     path = out / f"profile_env-{slug}.json"
     path.write_text(json.dumps(doc, indent=2) + "\n")
     print(prof.key_averages().table(sort_by=sort_key, row_limit=args.rows))

@@ -23,14 +23,8 @@ from torchrl.collectors import Collector
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from common import device_name, git_revision  # noqa: E402
+from common import device_name, git_revision, top_ops  # noqa: E402
 from train_throughput import build_stage  # noqa: E402
-
-
-def _top(prof, key: str, rows: int) -> list[dict]:
-    events = sorted(prof.key_averages(), key=lambda e: getattr(e, key), reverse=True)[:rows]
-    return [{"name": e.key, "calls": e.count, "device_us": e.device_time_total, "host_us": e.cpu_time_total,
-             "self_host_us": e.self_cpu_time_total} for e in events]
 
 
 def main() -> None:
@@ -68,7 +62,7 @@ def main() -> None:
     doc = {"benchmark": "profile_update", "device": device_name(args.device), "git": git_revision(),
            "stage": args.stage, "num_worlds": args.num_worlds, "minibatch": args.minibatch,
            "minibatch_steps": steps, "update_s": wall, "ms_per_minibatch_step": 1e3 * wall / steps,
-           "by_device_time": _top(prof, sort_key, args.rows), "by_host_time": _top(prof, "cpu_time_total", args.rows)}
+           "by_device_time": top_ops(prof, sort_key, args.rows), "by_host_time": top_ops(prof, "cpu_time_total", args.rows)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slug = device_name(args.device).replace(" ", "-").lower()
