@@ -64,6 +64,7 @@ class PPOLearner:
             entropy_coeff=entropy, critic_coeff=config.critic_coeff, loss_critic_type="l2",
             normalize_advantage=config.normalize_advantage,
             clip_value=config.clip_epsilon if config.clip_value else None,
+            functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
         )  # fmt: skip
         if self.value_norm is not None:
             self.loss.set_keys(value=NORM_VALUE, value_target=NORM_TARGET)
