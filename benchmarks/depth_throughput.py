@@ -379,6 +379,7 @@ def main() -> None:
     p.add_argument("--objects", nargs="+", default=list(TRAIN_OBJECTS), help="scene objects (default: training set)")
     p.add_argument("--points", type=int, default=InHandConfig.depth_points, help="surfels per variant (env default)")
     p.add_argument("--mujoco-worlds", type=int, default=64, help="worlds mujoco.Renderer renders one by one")
+    p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--skip-mjwarp", action="store_true")
     p.add_argument("--skip-mujoco", action="store_true")
     p.add_argument("--mujoco-renderer-child", help=argparse.SUPPRESS)
@@ -464,7 +465,7 @@ def main() -> None:
             _progress(mj)
         del m
 
-    tag = "quick" if args.quick else ""
+    tag = "-".join(t for t in ("quick" if args.quick else "", args.tag) if t)
     write_result("depth_throughput", device, rows, args.out, tag=tag)  # again below, with mujoco rows
     if not args.skip_mujoco:
         res_mj, how = bench_mujoco_renderer(job, timeout=60.0)

@@ -23,7 +23,9 @@ for g in $groups; do
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 4096 16384 --out "$out"
       run env_solver_10_5 python benchmarks/env_throughput.py --device cuda --worlds 16384 --iterations 10 --ls-iterations 5 --tag solver-10-5 --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out" ;;
-    depth) run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out" ;;
+    depth)
+      run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out"
+      run depth_points_512 python benchmarks/depth_throughput.py --device cuda --points 512 --worlds 16384 --resolutions 64 --skip-mujoco --tag points-512 --out "$out" ;;
     train)
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
