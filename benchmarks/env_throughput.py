@@ -96,32 +96,38 @@ def bench_physics_share(env: RotationEnv, *, device: str, warmup: int, iters: in
     env.reset()
     gen = torch.Generator(device=device).manual_seed(0)
     snap = SimSnapshot(sim)
-    save, restore = snap.save, snap.restore
     physics = sim.capture(sim.physics_step)
-    restore()
+    snap.restore()
     cuda = device.startswith("cuda")
+
+    def mark():
+        if not cuda:
+            return time.perf_counter()
+        event = torch.cuda.Event(enable_timing=True)
+        event.record()
+        return event
+
+    def seconds(a, b) -> float:
+        return a.elapsed_time(b) / 1e3 if cuda else b - a
+
     t_phys, t_env = [], []
     for i in range(warmup + iters):
         env._action.uniform_(-1.0, 1.0, generator=gen)
-        save()
-        marks = [torch.cuda.Event(enable_timing=True) for _ in range(4)] if cuda else []
-        t0 = marks[0].record() if cuda else time.perf_counter()
+        snap.save()
+        m0 = mark()
         physics()
-        t1 = marks[1].record() if cuda else time.perf_counter()
-        restore()
-        t2 = marks[2].record() if cuda else time.perf_counter()
+        m1 = mark()
+        snap.restore()
+        m2 = mark()
         env._run_step()
         env._reset_mask.copy_(env._terminated | env._truncated)
         env._run_reset()
-        t3 = marks[3].record() if cuda else time.perf_counter()
-        if i < warmup:
-            continue
-        if cuda:
-            torch.cuda.synchronize()
-            t0, t1, t2, t3 = (0.0, marks[0].elapsed_time(marks[1]) / 1e3,
-                              marks[0].elapsed_time(marks[2]) / 1e3, marks[0].elapsed_time(marks[3]) / 1e3)
-        t_phys.append(t1 - t0)
-        t_env.append(t3 - t2)
+        m3 = mark()
+        if i >= warmup:
+            if cuda:
+                torch.cuda.synchronize()
+            t_phys.append(seconds(m0, m1))
+            t_env.append(seconds(m2, m3))
     return statistics.median(t_phys), statistics.median(t_env)
 
 

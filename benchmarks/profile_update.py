@@ -40,7 +40,7 @@ def main() -> None:
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = p.parse_args()
     args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
-    parts = build_stage(args.stage, args)
+    _, parts = build_stage(args.stage, args)
     frames = args.num_worlds * args.horizon
     collector = Collector(parts.env, parts.policy, frames_per_batch=frames, total_frames=frames,
                           auto_register_policy_transforms=False)  # fmt: skip

@@ -67,14 +67,14 @@ def stage_config(stage: str, args):
 
 
 def build_stage(stage: str, args):
-    """``StageParts`` of ``stage`` ("teacher" or "planner") at the benchmark's sizes."""
+    """``(config, StageParts)`` of ``stage`` ("teacher" or "planner") at the benchmark's sizes."""
     quiet_warp()
-    return STAGES[stage][1](stage_config(stage, args), torch.device(args.device))
+    cfg = stage_config(stage, args)
+    return cfg, STAGES[stage][1](cfg, torch.device(args.device))
 
 
 def measure(stage: str, args) -> dict:
-    cfg = stage_config(stage, args)
-    parts = STAGES[stage][1](cfg, torch.device(args.device))
+    cfg, parts = build_stage(stage, args)
     fpb = args.num_worlds * args.horizon
     env_fps = env_frames_per_s(parts.env, steps=args.env_steps)
     with tempfile.TemporaryDirectory() as tmp:

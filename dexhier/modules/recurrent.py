@@ -43,9 +43,7 @@ def push_window(window: torch.Tensor, frame: torch.Tensor) -> torch.Tensor:
     return torch.cat([window[:, 1:], frame.unsqueeze(1)], dim=1)
 
 
-def reset_window(
-    window: torch.Tensor, value: torch.Tensor, is_init: torch.Tensor | None
-) -> torch.Tensor:
+def reset_window(window: torch.Tensor, value: torch.Tensor, is_init: torch.Tensor | None) -> torch.Tensor:
     """Where ``is_init [B, 1]`` is true, fill the whole window with ``value [B, *F]``."""
     if is_init is None:
         return window
@@ -83,9 +81,7 @@ def _window_spec(shape: tuple[int, ...], dtype: torch.dtype):
 
 
 def make_window_primer(
-    shapes: Mapping[NestedKey, Sequence[int]],
-    *,
-    dtypes: Mapping[NestedKey, torch.dtype] | None = None,
+    shapes: Mapping[NestedKey, Sequence[int]], *, dtypes: Mapping[NestedKey, torch.dtype] | None = None
 ) -> TensorDictPrimer:
     """A ``TensorDictPrimer`` that zero-initialises each window key with its per-world shape."""
     dtypes = dtypes or {}
@@ -98,9 +94,7 @@ def make_window_primer(
     return TensorDictPrimer(spec, expand_specs=True)
 
 
-def read_state(
-    tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor
-) -> torch.Tensor:
+def read_state(tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor) -> torch.Tensor:
     """A single-step state ``[B, *F]`` at ``key``; missing or ``"is_init"`` → ``reset_value``."""
     state = tensordict.get(key, None)
     if state is None:

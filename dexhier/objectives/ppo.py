@@ -8,8 +8,9 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    keeps the value of its last observation, and ``("next", "done")`` cuts the trace.
 2. Optional value normalisation (``value_norm``): the critic learns running-normalised returns.
 3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
-   ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads), per-minibatch advantage standardisation,
-   clipped value loss, global gradient clipping and, optionally, HORA's adaptive-KL rate.
+   ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads),
+   per-minibatch advantage standardisation, clipped value loss, global gradient clipping and,
+   optionally, HORA's adaptive-KL rate.
 
 Metrics come back as 0-d tensors (no host sync); call ``float()`` only when logging.
 

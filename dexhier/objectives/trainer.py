@@ -165,6 +165,14 @@ def write_curve(curve: list[dict], out_dir: str | Path) -> None:
         (out_dir / "curve.csv").write_text("\n".join(lines) + "\n")
 
 
+def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict], *, exact: bool) -> Path:
+    """Checkpoint at ``iteration`` and the curve files; returns the checkpoint's path."""
+    checkpoint = save_checkpoint(_state(parts, loop, iteration, curve, exact=exact), loop.out_dir,
+                                 iteration=iteration, keep_every=loop.keep_checkpoints)  # fmt: skip
+    write_curve(curve, loop.out_dir)
+    return checkpoint
+
+
 def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict]]:
     path = resolve_resume(loop.resume, loop.out_dir)
     if path is None:
@@ -188,8 +196,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
     checkpoint, stopped = None, False
     while it < total and not stopped:
-        next_boundary = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total)
-        seg_end = next_boundary if loop.exact_resume else total  # this collector's last iteration
+        # this collector's last iteration: the next checkpoint boundary, or the run's end
+        seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total) if loop.exact_resume else total
         seed = segment_seed(loop.seed, it)
         torch.manual_seed(seed)
         parts.env.set_seed(seed)
@@ -218,9 +226,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                     logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
             del batch  # free it before the collector writes and clones the next one
             if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
-                checkpoint = save_checkpoint(_state(parts, loop, it, curve, exact=False), loop.out_dir,
-                                             iteration=it, keep_every=loop.keep_checkpoints)  # fmt: skip
-                write_curve(curve, loop.out_dir)
+                checkpoint = _save(parts, loop, it, curve, exact=False)
             if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
                 os._exit(137)  # the test of resume: die like a killed process
             if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
@@ -228,10 +234,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                 break
             t_collect = time.perf_counter()
         collector.shutdown(close_env=False)
-        exact = loop.exact_resume and not stopped
-        checkpoint = save_checkpoint(_state(parts, loop, it, curve, exact=exact), loop.out_dir,
-                                     iteration=it, keep_every=loop.keep_checkpoints)  # fmt: skip
-        write_curve(curve, loop.out_dir)
+        checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped)
         if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
             stopped = True
     bar.close()

@@ -159,10 +159,11 @@ def splat_objects(
                 q = t * d - c
                 if wp.dot(q, q) <= r2 and wp.dot(q, m0) <= c0[3] and wp.dot(q, m1) <= c1[3]:
                     key = wp.int32(t * inv_quantum)
+                    pix = j * width + i
                     # a plain load first skips the atomic where a nearer surfel already won;
                     # exact, since stored keys only decrease (a stale load is never too small)
-                    if key < zbuf[w, j * width + i]:
-                        wp.atomic_min(zbuf, w, j * width + i, key)
+                    if key < zbuf[w, pix]:
+                        wp.atomic_min(zbuf, w, pix, key)
 
 
 @wp.kernel(enable_backward=False)
