@@ -1,7 +1,7 @@
 """The TorchRL transform stack every stage puts on the in-hand env (one place, one order).
 
-Order: joint scaling (``ObservationNorm``: joint positions and PD targets mapped to [-1, 1] by
-the joint limits, as HORA feeds them) → ``CatFrames`` histories → ``InitTracker`` →
+Order: joint scaling (``JointScaling``, a sync-free ``ObservationNorm``: joint positions and
+PD targets mapped to [-1, 1] by the joint limits, as HORA feeds them) → ``CatFrames`` histories → ``InitTracker`` →
 ``StepCounter`` → ``RewardSum`` → optional blank depth → optional estimate-divergence reset →
 the modules' primers (recurrent windows).
 
@@ -56,6 +56,25 @@ class EnvStackConfig:
                              f"{self.joint_history}, {self.object_history}")
 
 
+class JointScaling(ObservationNorm):
+    """``ObservationNorm`` in its standard-normal form, ``(obs - loc) / scale``, that never reads
+    a tensor back to the host.
+
+    TorchRL's transform keeps ``standard_normal`` as a buffer and tests it with ``if`` on every
+    call; on CUDA that is one host sync per key per env step. The stack only uses the
+    standard-normal form, so the test goes. Arguments and state dict as ``ObservationNorm``
+    (``standard_normal`` must be ``True``).
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        if not kwargs.get("standard_normal", False):
+            raise ValueError("JointScaling is the standard-normal form: pass standard_normal=True")
+        super().__init__(*args, **kwargs)
+
+    def _apply_transform(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.loc) / self.scale
+
+
 def _blank_depth(env, hw: tuple[int, int]) -> TensorDictPrimer:
     # A primer sets the key at reset and carries it over at every step: constant zeros.
     spec = real_box((1, *hw), device=env.device, low=0.0)
@@ -75,8 +94,8 @@ def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = 
     transforms: list[Transform] = []
     if config.scale_joints:
         lo, hi = env.joint_lo, env.joint_hi
-        transforms.append(ObservationNorm(loc=(hi + lo) / 2, scale=(hi - lo) / 2, in_keys=joints,
-                                          standard_normal=True))
+        transforms.append(JointScaling(loc=(hi + lo) / 2, scale=(hi - lo) / 2, in_keys=joints,
+                                       standard_normal=True))
     transforms += _history(joints, config.joint_history)
     if config.object_history:
         transforms += _history([keys.OBJECT_POS_OBS, keys.OBJECT_QUAT_OBS], config.object_history)

@@ -1,0 +1,111 @@
+"""Where the training loop makes the host wait for the GPU: a count of host syncs by call site.
+
+Builds a stage as ``train_throughput.py`` does, warms it up, then runs ``--steps`` collection
+steps (policy forward + ``step_and_maybe_reset``, as the Collector runs them) and one PPO
+update under ``torch.cuda.set_sync_debug_mode("warn")``. Every synchronizing CUDA call is
+traced to the innermost frames outside torch itself, and counted per step (collection) or per
+update. A sync stalls the host until the GPU drains, so a host-bound loop pays for each one.
+
+    python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth
+    python benchmarks/sync_audit.py --device cpu --num-worlds 4 --steps 2   # sanity run (no syncs on the CPU)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+import warnings
+from collections import Counter
+from contextlib import contextmanager
+from pathlib import Path
+
+import torch
+from torchrl.collectors import Collector
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from common import print_table, write_result  # noqa: E402
+from train_throughput import build_stage  # noqa: E402
+
+_TORCH_DIR = str(Path(torch.__file__).parent)
+
+
+def call_site(stack: list[traceback.FrameSummary], depth: int = 2) -> str:
+    """The ``depth`` innermost frames of ``stack`` outside torch and the warnings machinery."""
+    frames = [f for f in reversed(stack) if not f.filename.startswith(_TORCH_DIR)
+              and not f.filename.endswith(("warnings.py", __file__))]  # fmt: skip
+    return " < ".join(f"{_short(f.filename)}:{f.lineno} ({f.name})" for f in frames[:depth])
+
+
+def _short(path: str) -> str:
+    for marker in ("site-packages/", str(ROOT) + "/"):
+        if marker in path:
+            return path.split(marker, 1)[1]
+    return path
+
+
+@contextmanager
+def count_syncs(device: torch.device):
+    """Counts synchronizing CUDA calls by :func:`call_site` (a no-op counter on the CPU)."""
+    counts: Counter = Counter()
+    if device.type != "cuda":
+        yield counts
+        return
+
+    def record(message, category, filename, lineno, file=None, line=None):
+        if "synchroniz" in str(message):
+            counts[call_site(traceback.extract_stack()[:-1])] += 1
+
+    with warnings.catch_warnings():  # restores showwarning and the filters on exit
+        warnings.simplefilter("always")
+        warnings.showwarning = record
+        torch.cuda.set_sync_debug_mode("warn")
+        try:
+            yield counts
+        finally:
+            torch.cuda.synchronize(device)
+            torch.cuda.set_sync_debug_mode("default")
+
+
+def rows_of(phase: str, counts: Counter, per: int) -> list[dict]:
+    total = {"phase": phase, "site": "(all)", "syncs": sum(counts.values()) / per}
+    return [total] + [{"phase": phase, "site": s, "syncs": n / per} for s, n in counts.most_common()]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--stage", default="planner", choices=["teacher", "planner"])
+    p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
+    p.add_argument("--num-worlds", type=int, default=16384)
+    p.add_argument("--horizon", type=int, default=8)
+    p.add_argument("--minibatch", type=int, default=32768)
+    p.add_argument("--steps", type=int, default=20, help="collection steps counted")
+    p.add_argument("--depth", action="store_true")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = p.parse_args()
+    args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    _, parts = build_stage(args.stage, args)
+    env, policy, device = parts.env, parts.policy, torch.device(args.device)
+    frames = args.num_worlds * args.horizon
+    collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames,
+                          auto_register_policy_transforms=False)  # fmt: skip
+    batch = next(iter(collector))  # warm-up: compilation, graphs, buffers
+    collector.shutdown(close_env=False)
+    parts.learner.update(batch.clone())
+    td = env.reset()
+    with count_syncs(device) as collect:
+        for _ in range(args.steps):
+            _, td = env.step_and_maybe_reset(policy(td))
+    with count_syncs(device) as update:
+        parts.learner.update(batch)
+    rows = rows_of("collect_step", collect, args.steps) + rows_of("update", update, 1)
+    print_table(rows)
+    print(write_result("sync_audit", args.device, rows, args.out, tag=args.stage))
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
