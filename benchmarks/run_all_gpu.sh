@@ -30,7 +30,8 @@ for g in $groups; do
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --out "$out"
-      run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
+      run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"
+      run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
     *) echo "unknown group $g (tests env depth train)"; exit 2 ;;
   esac
 done

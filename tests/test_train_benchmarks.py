@@ -25,3 +25,10 @@ def test_train_throughput_and_update_profile_write_results(tmp_path):
     (profile,) = tmp_path.glob("profile_update-planner-*.json")
     doc = json.loads(profile.read_text())
     assert doc["minibatch_steps"] >= 1 and doc["ms_per_minibatch_step"] > 0 and doc["by_host_time"]
+
+
+def test_sync_audit_writes_a_row_per_phase(tmp_path):
+    _run("sync_audit.py", "--stage", "teacher", "--steps", "2", "--out", str(tmp_path))
+    (result,) = tmp_path.glob("sync_audit-*-teacher.json")
+    rows = json.loads(result.read_text())["rows"]
+    assert {(r["phase"], r["site"]) for r in rows} >= {("collect_step", "(all)"), ("update", "(all)")}
