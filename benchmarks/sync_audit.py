@@ -5,6 +5,7 @@ steps (policy forward + ``step_and_maybe_reset``, as the Collector runs them) an
 update under ``torch.cuda.set_sync_debug_mode("warn")``. Every synchronizing CUDA call is
 traced to the innermost frames outside torch itself, and counted per step (collection) or per
 update. A sync stalls the host until the GPU drains, so a host-bound loop pays for each one.
+Two timing rows follow (``ms``): the policy forward alone and a whole collection step.
 
     python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth
     python benchmarks/sync_audit.py --device cpu --num-worlds 4 --steps 2   # sanity run (no syncs on the CPU)
@@ -26,7 +27,7 @@ from torchrl.collectors import Collector
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from common import print_table, write_result  # noqa: E402
+from common import print_table, time_per_call, write_result  # noqa: E402
 from train_throughput import build_stage  # noqa: E402
 
 _TORCH_DIR = str(Path(torch.__file__).parent)
@@ -70,8 +71,8 @@ def count_syncs(device: torch.device):
 
 
 def rows_of(phase: str, counts: Counter, per: int) -> list[dict]:
-    total = {"phase": phase, "site": "(all)", "syncs": sum(counts.values()) / per}
-    return [total] + [{"phase": phase, "site": s, "syncs": n / per} for s, n in counts.most_common()]
+    total = {"phase": phase, "site": "(all)", "syncs": sum(counts.values()) / per, "ms": None}
+    return [total] + [{"phase": phase, "site": s, "syncs": n / per, "ms": None} for s, n in counts.most_common()]
 
 
 def main() -> None:
@@ -102,6 +103,15 @@ def main() -> None:
     with count_syncs(device) as update:
         parts.learner.update(batch)
     rows = rows_of("collect_step", collect, args.steps) + rows_of("update", update, 1)
+    state = {"td": td}
+
+    def collect_step() -> None:
+        _, state["td"] = env.step_and_maybe_reset(policy(state["td"]))
+
+    timing = {"policy_forward": lambda: policy(td.clone(False)), "collect_step": collect_step}
+    for name, fn in timing.items():
+        ms = 1e3 * time_per_call(fn, device=args.device, warmup=2, iters=args.steps)
+        rows.append({"phase": "timing", "site": name, "syncs": None, "ms": ms})
     print_table(rows)
     print(write_result("sync_audit", args.device, rows, args.out, tag=args.stage))
     env.close()
