@@ -5,6 +5,7 @@ resets) after a warm-up, and writes the top operators by device and by host time
 Chrome trace. Companion of ``env_throughput.py`` for the "say where the time goes" part.
 
     python benchmarks/profile_env.py --device cuda --worlds 16384 --out benchmarks/results
+    python benchmarks/profile_env.py --device cuda --worlds 16384 --depth   # + the renderer's kernels
     python benchmarks/profile_env.py --device cpu --worlds 8 --steps 3     # sanity run
 """
 
@@ -29,9 +30,10 @@ def main() -> None:
     p.add_argument("--worlds", type=int, default=16384)
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--rows", type=int, default=25)
+    p.add_argument("--depth", action="store_true", help="render depth too (its kernels join the table)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
-    env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device))
+    env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, depth=args.depth))
     gen = torch.Generator(device=args.device).manual_seed(0)
     td = env.reset()
 
@@ -48,7 +50,7 @@ def main() -> None:
                 td = step(td)
         if args.device.startswith("cuda"):
             torch.cuda.synchronize()
-    out, slug = Path(args.out), card_slug(args.device)
+    out, slug = Path(args.out), card_slug(args.device) + ("-depth" if args.depth else "")
     out.mkdir(parents=True, exist_ok=True)
     prof.export_chrome_trace(str(out / f"profile_env-{slug}-trace.json"))
     path = write_profile(prof, out / f"profile_env-{slug}.json", benchmark="profile_env", device=args.device,
