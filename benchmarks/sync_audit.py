@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import print_table, time_per_call, write_result  # noqa: E402
-from train_throughput import build_stage  # noqa: E402
+from train_throughput import add_stage_args, build_stage, parse_stage_args  # noqa: E402
 
 _TORCH_DIR = str(Path(torch.__file__).parent)
 
@@ -77,17 +77,10 @@ def rows_of(phase: str, counts: Counter, per: int) -> list[dict]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    add_stage_args(p)
     p.add_argument("--stage", default="planner", choices=["teacher", "planner"])
-    p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
-    p.add_argument("--num-worlds", type=int, default=16384)
-    p.add_argument("--horizon", type=int, default=8)
-    p.add_argument("--minibatch", type=int, default=32768)
     p.add_argument("--steps", type=int, default=20, help="collection steps counted")
-    p.add_argument("--depth", action="store_true")
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
-    args = p.parse_args()
-    args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    args = parse_stage_args(p)
     _, parts = build_stage(args.stage, args)
     env, policy, device = parts.env, parts.policy, torch.device(args.device)
     frames = args.num_worlds * args.horizon

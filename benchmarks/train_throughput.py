@@ -56,6 +56,23 @@ def env_frames_per_s(env, steps: int) -> float:
     return steps * env.batch_size[0] / (time.perf_counter() - t0)
 
 
+def add_stage_args(p: argparse.ArgumentParser) -> None:
+    """The options every stage benchmark shares: device, preset, sizes, depth, output folder."""
+    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
+    p.add_argument("--num-worlds", type=int, default=16384)
+    p.add_argument("--horizon", type=int, default=8)
+    p.add_argument("--minibatch", type=int, default=32768)
+    p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+
+
+def parse_stage_args(p: argparse.ArgumentParser) -> argparse.Namespace:
+    args = p.parse_args()
+    args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    return args
+
+
 def stage_config(stage: str, args):
     """The stage's hydra config with the benchmark's sizes (an untrained skill for the planner)."""
     overrides = [f"preset={args.preset}", f"device={args.device}", f"env.num_worlds={args.num_worlds}",
@@ -95,18 +112,11 @@ def measure(stage: str, args) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
-    p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
-    p.add_argument("--num-worlds", type=int, default=16384)
-    p.add_argument("--horizon", type=int, default=8)
-    p.add_argument("--minibatch", type=int, default=32768)
+    add_stage_args(p)
     p.add_argument("--iterations", type=int, default=5)
     p.add_argument("--env-steps", type=int, default=50)
-    p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=list(STAGES))
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
-    args = p.parse_args()
-    args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    args = parse_stage_args(p)
     quiet_warp()
     rows = [measure(stage, args) for stage in args.stages]
     print_table(rows)
