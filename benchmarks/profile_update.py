@@ -17,13 +17,14 @@ from pathlib import Path
 
 import torch
 from torch.profiler import ProfilerActivity, profile
-from torchrl.collectors import Collector
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import card_slug, write_profile  # noqa: E402
 from train_throughput import add_stage_args, build_stage, parse_stage_args  # noqa: E402
+
+from dexhier.objectives import stage_collector  # noqa: E402
 
 
 def main() -> None:
@@ -34,8 +35,7 @@ def main() -> None:
     args = parse_stage_args(p)
     _, parts = build_stage(args.stage, args)
     frames = args.num_worlds * args.horizon
-    collector = Collector(parts.env, parts.policy, frames_per_batch=frames, total_frames=frames,
-                          auto_register_policy_transforms=False)  # fmt: skip
+    collector = stage_collector(parts, frames_per_batch=frames, total_frames=frames)
     batch = next(iter(collector))
     collector.shutdown(close_env=False)
     cuda = args.device.startswith("cuda")

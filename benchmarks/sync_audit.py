@@ -1,11 +1,12 @@
 """Where the training loop makes the host wait for the GPU: a count of host syncs by call site.
 
-Builds a stage as ``train_throughput.py`` does, warms it up, then runs ``--steps`` collection
-steps (policy forward + ``step_and_maybe_reset``, as the Collector runs them) and one PPO
-update under ``torch.cuda.set_sync_debug_mode("warn")``. Every synchronizing CUDA call is
+Builds a stage as ``train_throughput.py`` does, warms it up, then collects one batch with the
+stage's own Collector (``horizon`` steps of policy, env and collector bookkeeping) and runs
+one PPO update under ``torch.cuda.set_sync_debug_mode("warn")``. Every synchronizing CUDA call is
 traced to the innermost frames outside torch itself, and counted per step (collection) or per
 update. A sync stalls the host until the GPU drains, so a host-bound loop pays for each one.
-Two timing rows follow (``ms``): the policy forward alone and a whole collection step.
+Two timing rows follow (``ms``, over ``--steps`` calls): the policy forward alone and a
+collection step (policy + ``step_and_maybe_reset``).
 
     python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth
     python benchmarks/sync_audit.py --device cpu --num-worlds 4 --steps 2   # sanity run (no syncs on the CPU)
@@ -22,13 +23,14 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import torch
-from torchrl.collectors import Collector
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import print_table, time_per_call, write_result  # noqa: E402
 from train_throughput import add_stage_args, build_stage, parse_stage_args  # noqa: E402
+
+from dexhier.objectives import stage_collector  # noqa: E402
 
 _TORCH_DIR = str(Path(torch.__file__).parent)
 
@@ -79,23 +81,20 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_stage_args(p)
     p.add_argument("--stage", default="planner", choices=["teacher", "planner"])
-    p.add_argument("--steps", type=int, default=20, help="collection steps counted")
+    p.add_argument("--steps", type=int, default=20, help="calls per timing row")
     args = parse_stage_args(p)
     _, parts = build_stage(args.stage, args)
     env, policy, device = parts.env, parts.policy, torch.device(args.device)
     frames = args.num_worlds * args.horizon
-    collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames,
-                          auto_register_policy_transforms=False)  # fmt: skip
-    batch = next(iter(collector))  # warm-up: compilation, graphs, buffers
-    collector.shutdown(close_env=False)
+    batches = iter(stage_collector(parts, frames_per_batch=frames, total_frames=2 * frames))
+    batch = next(batches)  # warm-up: compilation, graphs, buffers
     parts.learner.update(batch.clone())
-    td = env.reset()
-    with count_syncs(device) as collect:
-        for _ in range(args.steps):
-            _, td = env.step_and_maybe_reset(policy(td))
+    with count_syncs(device) as collect:  # one batch: horizon steps of policy, env, collector
+        batch = next(batches)
     with count_syncs(device) as update:
         parts.learner.update(batch)
-    rows = rows_of("collect_step", collect, args.steps) + rows_of("update", update, 1)
+    rows = rows_of("collect_step", collect, args.horizon) + rows_of("update", update, 1)
+    td = env.reset()
     state = {"td": td}
 
     def collect_step() -> None:

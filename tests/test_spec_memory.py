@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from torchrl.collectors import Collector
 from torchrl.data import Bounded
 
+from dexhier.objectives import stage_collector
 from dexhier.specs import real_box
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -85,9 +85,7 @@ def test_float_specs_store_one_row_of_bounds(planner_parts):
 
 def test_ppo_buffer_holds_only_what_the_loss_reads(planner_parts):
     parts = planner_parts
-    collector = Collector(parts.env, parts.policy, frames_per_batch=parts.frames_per_batch,
-                          total_frames=parts.frames_per_batch,
-                          auto_register_policy_transforms=False)  # fmt: skip
+    collector = stage_collector(parts, frames_per_batch=parts.frames_per_batch, total_frames=parts.frames_per_batch)
     batch = next(iter(collector))
     collector.shutdown(close_env=False)
     assert "depth" in batch.keys()

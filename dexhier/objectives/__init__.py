@@ -11,9 +11,10 @@ from dexhier.objectives.episode_metrics import batch_metrics
 from dexhier.objectives.ppo import PPOLearner
 from dexhier.objectives.ppo_config import PPOConfig
 from dexhier.objectives.run_logging import make_logger
-from dexhier.objectives.trainer import LoopConfig, StageParts, TrainResult, train
+from dexhier.objectives.trainer import LoopConfig, StageParts, TrainResult, stage_collector, train
 
 __all__ = [
     "AdaptiveKLLearningRate", "LoopConfig", "PPOConfig", "PPOLearner", "StageParts", "TrainResult",
-    "batch_metrics", "load_checkpoint", "make_logger", "save_atomic", "save_checkpoint", "train",
+    "batch_metrics", "load_checkpoint", "make_logger", "save_atomic", "save_checkpoint", "stage_collector",
+    "train",
 ]  # fmt: skip

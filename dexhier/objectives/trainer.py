@@ -188,6 +188,22 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict]]:
     return int(state["iteration"]), list(state.get("curve", []))
 
 
+
+def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: int,
+                    exploration: str = "random") -> Collector:
+    """The Collector every stage (and every stage benchmark) runs ``parts`` with.
+
+    ``track_traj_ids=False``: TorchRL's trajectory ids cost two host syncs per step (a
+    ``done.any()`` and a count), nothing here reads them, and episode ends come from ``"done"``.
+    The env stack already holds the policy's primers, so the collector adds none.
+    """
+    if exploration not in EXPLORATION:
+        raise ValueError(f"exploration={exploration!r}; choose one of {sorted(EXPLORATION)}")
+    return Collector(parts.env, parts.policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
+                     exploration_type=EXPLORATION[exploration], track_traj_ids=False,
+                     auto_register_policy_transforms=False)  # fmt: skip
+
+
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
     start, curve = _resume(parts, loop)
@@ -201,10 +217,9 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
         seed = segment_seed(loop.seed, it)
         torch.manual_seed(seed)
         parts.env.set_seed(seed)
-        collector = Collector(parts.env, parts.policy, frames_per_batch=loop.frames_per_batch,
-                              total_frames=(seg_end - it) * loop.frames_per_batch,
-                              exploration_type=EXPLORATION[loop.exploration],
-                              auto_register_policy_transforms=False)  # fmt: skip
+        collector = stage_collector(parts, frames_per_batch=loop.frames_per_batch,
+                                    total_frames=(seg_end - it) * loop.frames_per_batch,
+                                    exploration=loop.exploration)  # fmt: skip
         t_collect = time.perf_counter()
         for batch in collector:
             t_update = time.perf_counter()
