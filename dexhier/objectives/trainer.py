@@ -193,8 +193,9 @@ def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: i
                     exploration: str = "random") -> Collector:
     """The Collector every stage (and every stage benchmark) runs ``parts`` with.
 
-    ``track_traj_ids=False``: TorchRL's trajectory ids cost two host syncs per step (a
-    ``done.any()`` and a count), nothing here reads them, and episode ends come from ``"done"``.
+    ``track_traj_ids=False``: TorchRL's trajectory ids cost three host syncs per step on CUDA
+    (``done.any()``, the count of new ids and the last id read back); nothing here reads them,
+    and episode ends come from ``"done"``.
     The env stack already holds the policy's primers, so the collector adds none.
     """
     if exploration not in EXPLORATION:
