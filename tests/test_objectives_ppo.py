@@ -132,15 +132,16 @@ def test_value_clip_threshold_is_a_float_and_old_checkpoints_load():
     assert learner.loss.clip_value == cfg.clip_epsilon
 
 
-def learner_and_minibatch(device: str, batch: int = 4096):
-    """A PPO learner with the default loss options and one synthetic minibatch on ``device``."""
+def learner_and_minibatch(device: str, batch: int = 4096, **config):
+    """A PPO learner with the default loss options (or ``config`` overrides) and one synthetic
+    minibatch on ``device``."""
     from torchrl.modules import ValueOperator
 
     net = nn.Sequential(nn.Linear(8, 64), nn.ELU(), nn.Linear(64, 4)).to(device)
     actor = make_skill_ppo_actor(TensorDictModule(net, in_keys=["obs"], out_keys=[("skill", "action")]),
                                  action_dim=4, init_std=0.5).to(device)
     critic = ValueOperator(nn.Sequential(nn.Linear(8, 64), nn.ELU(), nn.Linear(64, 1)), in_keys=["obs"]).to(device)
-    cfg = PPOConfig(minibatch_size=batch)  # defaults: clipped value loss, adaptive KL, value norm
+    cfg = PPOConfig(minibatch_size=batch, **config)  # defaults: clipped value loss, adaptive KL, value norm
     learner = PPOLearner(actor, critic, config=cfg, frames_per_batch=batch, device=device)
     mb = TensorDict({"obs": torch.randn(batch, 8, device=device)}, batch_size=[batch], device=device)
     with torch.no_grad():
@@ -167,3 +168,8 @@ def test_minibatch_step_reads_nothing_back_from_the_device():
         group["lr"] = learner.schedule.lr.clone()
     row = learner.minibatch_step(mb.to(meta))
     assert {"loss_objective", "loss_critic", "grad_norm", "kl_approx"} <= set(row)
+
+
+def test_cuda_graph_option_refuses_the_cpu():
+    with pytest.raises(ValueError, match="cuda_graph needs a CUDA device"):
+        learner_and_minibatch("cpu", 64, cuda_graph=True)

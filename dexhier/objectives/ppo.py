@@ -12,6 +12,10 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    per-minibatch advantage standardisation, clipped value loss, global gradient clipping and,
    optionally, HORA's adaptive-KL rate.
 
+With ``config.cuda_graph`` each minibatch step is captured once (``tensordict.nn.CudaGraphModule``,
+after a few eager warm-up steps) and replayed: the step is a few hundred small kernels whose
+launches from Python, not the GPU, set its time. Adam then runs with ``capturable=True``.
+
 Metrics come back as 0-d tensors (no host sync); call ``float()`` only when logging.
 
 Example:
@@ -21,8 +25,8 @@ Example:
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import CudaGraphModule, TensorDictModuleBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
@@ -55,6 +59,8 @@ class PPOLearner:
                  frames_per_batch: int, device: torch.device | str) -> None:
         config.check_batch(frames_per_batch)
         self.config, self.device = config, torch.device(device)
+        if config.cuda_graph and self.device.type != "cuda":
+            raise ValueError(f"PPOConfig.cuda_graph needs a CUDA device, got {self.device}; set ppo.cuda_graph=false")
         self.value_norm = RunningMeanStd(momentum=config.value_norm_momentum).to(self.device) if config.normalize_value else None
         loss_critic = NormalizedValueCritic(critic) if self.value_norm is not None else critic
         self.gae_critic = DenormalizedCritic(loss_critic, self.value_norm) if self.value_norm is not None else critic
@@ -78,8 +84,10 @@ class PPOLearner:
             self.loss.clip_value = float(config.clip_epsilon)
         self.params = [p for p in self.loss.parameters() if p.requires_grad]
         lr = torch.tensor(config.lr, device=self.device) if config.adaptive_kl else config.lr
-        # fused: one kernel for every parameter instead of a few per tensor (CUDA host time)
-        self.optimizer = torch.optim.Adam(self.params, lr=lr, fused=self.device.type == "cuda")
+        # fused: one kernel for every parameter instead of a few per tensor (CUDA host time);
+        # capturable: its step count stays on the device, so the step can sit in a CUDA graph
+        self.optimizer = torch.optim.Adam(self.params, lr=lr, fused=self.device.type == "cuda",
+                                          capturable=config.cuda_graph)  # fmt: skip
         self.schedule = (AdaptiveKLLearningRate(self.optimizer, lr=config.lr, target_kl=config.target_kl,
                                                 lr_min=config.lr_min, lr_max=config.lr_max)
                          if config.adaptive_kl else None)  # fmt: skip
@@ -89,6 +97,7 @@ class PPOLearner:
             storage=LazyTensorStorage(frames_per_batch, device=self.device),
             sampler=SamplerWithoutReplacement(drop_last=True), batch_size=config.minibatch_size,
         )  # fmt: skip
+        self._graphed_step: CudaGraphModule | None = None
 
     def _minibatch_keys(self) -> list:
         """What the loss reads once GAE is done: its root in-keys and the GAE outputs.
@@ -118,8 +127,9 @@ class PPOLearner:
         self.buffer.extend(batch.select(*self.buffer_keys).reshape(-1))
         sums: dict[str, torch.Tensor] = {}
         steps = self.config.epochs * self.minibatches_per_epoch
+        step = self._graph_step() if self.config.cuda_graph else self.minibatch_step
         for _ in range(steps):
-            for k, v in self.minibatch_step(self.buffer.sample()).items():
+            for k, v in step(self.buffer.sample()).items():
                 sums[k] = sums.get(k, 0.0) + v
         metrics = {k: v / steps for k, v in sums.items()}
         metrics["lr"] = self.schedule.lr.clone() if self.schedule is not None else torch.tensor(self.config.lr)
@@ -146,6 +156,15 @@ class PPOLearner:
         row.update({k: out.get(k).detach() for k in _LOGGED if k in out.keys()})
         return row
 
+    def _graph_step(self) -> CudaGraphModule:
+        """The minibatch step as a CUDA graph (captured on its third call, replayed after)."""
+        if self._graphed_step is None:
+            def step(minibatch: TensorDictBase) -> TensorDictBase:
+                return TensorDict(self.minibatch_step(minibatch), batch_size=[])
+
+            self._graphed_step = CudaGraphModule(step, warmup=2, in_keys=[], out_keys=[], device=self.device)
+        return self._graphed_step
+
     def state_dict(self) -> dict:
         """Networks, optimizer, learning rate and value statistics (for checkpoints)."""
         state = {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
@@ -163,3 +182,4 @@ class PPOLearner:
             self.schedule.load_state_dict(state["schedule"])
         if self.value_norm is not None:
             self.value_norm.load_state_dict(state["value_norm"])
+        self._graphed_step = None  # the optimizer's state tensors are new: capture again

@@ -26,6 +26,9 @@ class PPOConfig:
         normalize_advantage: standardise advantages per minibatch.
         normalize_value: learn the value in running-normalised return units.
         value_norm_momentum: update rate of the return statistics (0 < m ≤ 1).
+        cuda_graph: replay each minibatch step (loss, backward, clipping, Adam, the rate) as
+            one captured CUDA graph instead of launching its few hundred kernels from Python;
+            CUDA only. The update is host-bound without it (see ``PPOLearner``).
     """
 
     lr: float = 5e-3
@@ -45,6 +48,7 @@ class PPOConfig:
     normalize_advantage: bool = True
     normalize_value: bool = True
     value_norm_momentum: float = 0.01
+    cuda_graph: bool = False
 
     def __post_init__(self) -> None:
         positive = ("lr", "target_kl", "lr_min", "lr_max", "clip_epsilon", "max_grad_norm", "value_norm_momentum")

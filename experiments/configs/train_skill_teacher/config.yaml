@@ -76,6 +76,7 @@ ppo:
   normalize_advantage: true
   normalize_value: true
   value_norm_momentum: 0.01
+  cuda_graph: false        # replay each minibatch step as one CUDA graph (CUDA only)
 
 hydra:
   run:
