@@ -101,7 +101,7 @@ def test_ppo_minibatch_step_never_waits_for_the_gpu():
         row = learner.minibatch_step(mb)
     finally:
         torch.cuda.set_sync_debug_mode("default")
-    assert torch.isfinite(torch.stack(list(row.values()))).all()
+    assert all(torch.isfinite(v).all() for v in row.values())
 
 
 def test_graphed_minibatch_step_matches_the_eager_one():

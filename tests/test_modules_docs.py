@@ -1,4 +1,5 @@
-"""Every module's docstring example runs (they are the documented usage)."""
+"""Every module's docstring example runs, in ``dexhier.modules`` and ``dexhier.objectives`` (they
+are the documented usage)."""
 
 from __future__ import annotations
 
@@ -9,12 +10,14 @@ import pkgutil
 import pytest
 
 import dexhier.modules
+import dexhier.objectives
 
-MODULES = [m.name for m in pkgutil.iter_modules(dexhier.modules.__path__)]
+MODULES = [f"{pkg.__name__}.{m.name}" for pkg in (dexhier.modules, dexhier.objectives)
+           for m in pkgutil.iter_modules(pkg.__path__)]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples(name):
-    module = importlib.import_module(f"dexhier.modules.{name}")
+    module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0

@@ -152,10 +152,10 @@ def learner_and_minibatch(device: str, batch: int = 4096, **config):
     return learner, mb
 
 
-def test_minibatch_step_reads_nothing_back_from_the_device():
-    """On meta tensors (shapes, no data) every host read of a tensor value raises, as a
-    device sync would stall the host on CUDA: the step must not read any."""
-    learner, mb = learner_and_minibatch("cpu", 64)
+def step_on_meta(learner: PPOLearner, mb) -> dict:
+    """One minibatch step with the learner, its optimizer state and ``mb`` on meta tensors
+    (shapes, no data), where every host read of a tensor value raises, as a device sync
+    would stall the host on CUDA (and break a CUDA graph capture)."""
     learner.minibatch_step(mb)  # creates the optimizer state
     meta = torch.device("meta")
     learner.loss.to(meta)
@@ -166,7 +166,12 @@ def test_minibatch_step_reads_nothing_back_from_the_device():
     learner.schedule.lr = learner.schedule.lr.to(meta)
     for group in learner.optimizer.param_groups:
         group["lr"] = learner.schedule.lr.clone()
-    row = learner.minibatch_step(mb.to(meta))
+    return learner.minibatch_step(mb.to(meta))
+
+
+def test_minibatch_step_reads_nothing_back_from_the_device():
+    learner, mb = learner_and_minibatch("cpu", 64)
+    row = step_on_meta(learner, mb)
     assert {"loss_objective", "loss_critic", "grad_norm", "kl_approx"} <= set(row)
 
 

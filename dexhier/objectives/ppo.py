@@ -33,6 +33,7 @@ from torchrl.objectives.value import GAE
 
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
 from dexhier.objectives.ppo_config import PPOConfig
+from dexhier.objectives.ppo_loss import SyncFreeClipPPOLoss
 from dexhier.objectives.value_norm import (
     NORM_TARGET,
     NORM_VALUE,
@@ -42,6 +43,24 @@ from dexhier.objectives.value_norm import (
 )
 
 _LOGGED = ("kl_approx", "clip_fraction", "entropy", "explained_variance")
+
+
+def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, config: PPOConfig, *,
+                  normalized_value: bool = False, loss_class: type[ClipPPOLoss] = SyncFreeClipPPOLoss) -> ClipPPOLoss:
+    """The learner's clipped PPO loss for ``config`` (``loss_class``: TorchRL's own to compare).
+
+    ``normalized_value``: the critic reads and learns the normalised keys of ``value_norm``.
+    """
+    loss = loss_class(
+        actor, critic, clip_epsilon=config.clip_epsilon, entropy_bonus=config.uses_entropy,
+        entropy_coeff=config.entropy_coeff if config.uses_entropy else None, critic_coeff=config.critic_coeff,
+        loss_critic_type="l2", normalize_advantage=config.normalize_advantage,
+        clip_value=config.clip_epsilon if config.clip_value else None,
+        functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
+    )  # fmt: skip
+    if normalized_value:
+        loss.set_keys(value=NORM_VALUE, value_target=NORM_TARGET)
+    return loss
 
 
 class PPOLearner:
@@ -65,23 +84,7 @@ class PPOLearner:
         loss_critic = NormalizedValueCritic(critic) if self.value_norm is not None else critic
         self.gae_critic = DenormalizedCritic(loss_critic, self.value_norm) if self.value_norm is not None else critic
         self.gae = GAE(gamma=config.gamma, lmbda=config.lmbda, value_network=self.gae_critic, average_gae=False)
-        entropy = config.entropy_coeff if config.uses_entropy else None
-        self.loss = ClipPPOLoss(
-            actor, loss_critic, clip_epsilon=config.clip_epsilon, entropy_bonus=config.uses_entropy,
-            entropy_coeff=entropy, critic_coeff=config.critic_coeff, loss_critic_type="l2",
-            normalize_advantage=config.normalize_advantage,
-            clip_value=config.clip_epsilon if config.clip_value else None,
-            functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
-        )  # fmt: skip
-        if self.value_norm is not None:
-            self.loss.set_keys(value=NORM_VALUE, value_target=NORM_TARGET)
-        if self.loss.clip_value is not None:
-            # ClipPPOLoss keeps the value-clip threshold as a device buffer and tests it with
-            # ``if`` twice per call: on CUDA each test reads it back, so the host waits for every
-            # queued kernel. As a Python float it clamps the same (``clamp(-c, c)``) without the
-            # read. It comes from the config, so it leaves the loss's state (see load_state_dict).
-            del self.loss._buffers["clip_value"]
-            self.loss.clip_value = float(config.clip_epsilon)
+        self.loss = make_ppo_loss(actor, loss_critic, config, normalized_value=self.value_norm is not None)
         self.params = [p for p in self.loss.parameters() if p.requires_grad]
         lr = torch.tensor(config.lr, device=self.device) if config.adaptive_kl else config.lr
         # fused: one kernel for every parameter instead of a few per tensor (CUDA host time);

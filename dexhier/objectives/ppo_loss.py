@@ -1,0 +1,77 @@
+"""``SyncFreeClipPPOLoss``: TorchRL's ``ClipPPOLoss`` without host reads in its forward.
+
+A host read of a device tensor (``if t``, ``.all()``, ``torch.as_tensor(x, device=cuda)``)
+makes the host wait for every queued kernel, and it cannot happen inside a CUDA graph at all.
+TorchRL 0.14's loss does three kinds per call, measured on an H200 with
+``benchmarks/sync_audit.py`` (planner stage: 4 per minibatch step):
+
+* the value-clip threshold is a device buffer, tested with ``if`` twice;
+* each analytic entropy of a composite action is tested for finiteness with ``.all()``, to fall
+  back to a sampled estimate;
+* each per-head entropy weight becomes a device tensor (a host-to-device copy) per call.
+
+Here the threshold is a Python float outside the state dict (it clamps the same), analytic
+entropies are used as they are (a Categorical's and a Normal's are finite wherever the
+network's outputs are), and the weights multiply as Python floats. Distributions without an
+analytic entropy keep TorchRL's sampled estimate.
+
+Example:
+    >>> import torch
+    >>> from torch import nn
+    >>> from tensordict.nn import TensorDictModule
+    >>> from torchrl.modules import ValueOperator
+    >>> from dexhier.modules.skill_ppo import make_skill_ppo_actor
+    >>> net = TensorDictModule(nn.Linear(3, 2), in_keys=["obs"], out_keys=[("skill", "action")])
+    >>> actor = make_skill_ppo_actor(net, action_dim=2, init_std=0.5)
+    >>> critic = ValueOperator(nn.Linear(3, 1), in_keys=["obs"])
+    >>> loss = SyncFreeClipPPOLoss(actor, critic, clip_value=0.2)
+    >>> loss.clip_value, "clip_value" in loss.state_dict()
+    (0.2, False)
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase, is_tensor_collection
+from tensordict.nn import CompositeDistribution, composite_lp_aggregate
+from torchrl.modules.distributions.utils import has_analytic_entropy
+from torchrl.objectives import ClipPPOLoss
+
+
+def _entropy_key(name):
+    # TorchRL's naming of a composite head's entropy entry
+    return name + "_entropy" if isinstance(name, str) else (*name[:-1], name[-1] + "_entropy")
+
+
+class SyncFreeClipPPOLoss(ClipPPOLoss):
+    """``ClipPPOLoss`` (same arguments, keys and outputs) whose forward reads no tensor back
+    to the host; see the module docstring for what differs and why."""
+
+    def __init__(self, *args, clip_value: bool | float | None = None, **kwargs) -> None:
+        super().__init__(*args, clip_value=clip_value, **kwargs)
+        if self.clip_value is not None:
+            # the given float as is (the buffer holds it rounded to float32); True: clip_epsilon
+            threshold = float(self.clip_value) if isinstance(clip_value, bool) else float(clip_value)
+            del self._buffers["clip_value"]
+            self.clip_value = threshold
+
+    def _get_entropy(self, dist: torch.distributions.Distribution, adv_shape: torch.Size):
+        composite = isinstance(dist, CompositeDistribution)
+        heads = dist.dists if composite else {None: dist}
+        if not all(has_analytic_entropy(d) for d in heads.values()) or (composite and composite_lp_aggregate()):
+            return super()._get_entropy(dist, adv_shape)
+        if not composite:
+            return dist.entropy().unsqueeze(-1)
+        entropy = TensorDict({_entropy_key(k): d.entropy() for k, d in heads.items()}, batch_size=adv_shape)
+        return entropy.unsqueeze(-1)
+
+    def _weighted_loss_entropy(self, entropy: torch.Tensor | TensorDictBase) -> torch.Tensor:
+        if self._entropy_coeff_map is None or not is_tensor_collection(entropy):
+            return super()._weighted_loss_entropy(entropy)
+        total = None
+        for head, value in entropy.items(include_nested=True, leaves_only=True):
+            if head not in self._entropy_coeff_map:
+                raise KeyError(f"Missing entropy coeff for head {head!r}; give every head a weight")
+            term = -self._entropy_coeff_map[head] * value
+            total = term if total is None else total + term
+        return total

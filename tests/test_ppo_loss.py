@@ -1,0 +1,63 @@
+"""The planner's PPO loss: TorchRL's values, without host reads (a composite action with
+per-head entropy weights, where TorchRL's own loss reads back four times per minibatch)."""
+
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from torchrl.objectives import ClipPPOLoss
+
+from dexhier.objectives import stage_collector
+from dexhier.objectives.ppo import make_ppo_loss
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments"))
+
+from stages.planner import build_planner_stage  # noqa: E402
+from test_objectives_ppo import step_on_meta  # noqa: E402
+
+WORLDS = 4
+
+
+@pytest.fixture(scope="module")
+def planner_minibatch():
+    """The smoke planner stage (4 worlds) and one minibatch of its own collected batch."""
+    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / "train_planner"), version_base="1.3"):
+        cfg = compose("config", overrides=["preset=smoke", f"env.num_worlds={WORLDS}", "logger=none"])
+    torch.manual_seed(0)
+    parts = build_planner_stage(cfg, torch.device("cpu"))
+    frames = WORLDS * int(cfg.horizon)
+    collector = stage_collector(parts, frames_per_batch=frames, total_frames=frames)
+    batch = next(iter(collector))
+    collector.shutdown(close_env=False)
+    learner = parts.learner
+    learner.compute_advantage(batch)
+    learner.buffer.extend(batch.select(*learner.buffer_keys).reshape(-1))
+    yield learner, learner.buffer.sample()
+    parts.env.close()
+
+
+def test_planner_loss_matches_torchrl_clip_ppo_loss(planner_minibatch):
+    learner, mb = planner_minibatch
+    assert learner.loss._entropy_coeff_map, "the planner weighs its entropy per head"
+    ours = learner.loss
+    theirs = make_ppo_loss(ours.actor_network, ours.critic_network, learner.config,
+                           normalized_value=learner.value_norm is not None, loss_class=ClipPPOLoss)  # fmt: skip
+    torch.manual_seed(1)
+    out_ours = ours(mb.clone())
+    torch.manual_seed(1)
+    out_theirs = theirs(mb.clone())
+    for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction"):
+        torch.testing.assert_close(out_ours[key], out_theirs[key], msg=key)
+    torch.testing.assert_close(out_ours["composite_entropy"], out_theirs["composite_entropy"])
+
+
+def test_planner_minibatch_step_reads_nothing_back(planner_minibatch):
+    learner, mb = planner_minibatch
+    row = step_on_meta(copy.deepcopy(learner), mb.clone())
+    assert {"loss_objective", "loss_critic", "loss_entropy", "grad_norm"} <= set(row)
