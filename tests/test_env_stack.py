@@ -1,13 +1,13 @@
-"""The env stack's joint scaling: HORA's [-1, 1] mapping, with no host read of a tensor."""
+"""The env stack's own transforms: TorchRL's results, with no host read of a tensor."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 from tensordict import TensorDict
-from torchrl.envs import ObservationNorm
+from torchrl.envs import CatFrames, ObservationNorm
 
-from dexhier.objectives.env_stack import JointScaling
+from dexhier.objectives.env_stack import JointScaling, MaskedResetCatFrames
 
 LO, HI = torch.tensor([-0.5, 0.0, -1.0]), torch.tensor([0.5, 2.0, 0.0])
 
@@ -36,3 +36,39 @@ def test_joint_scaling_reads_no_tensor_back_to_the_host():
 def test_joint_scaling_refuses_the_other_form():
     with pytest.raises(ValueError, match="standard_normal=True"):
         JointScaling(loc=LO, scale=HI, in_keys=["q"])
+
+
+def _frames(cls):
+    return cls(N=4, dim=-2, in_keys=["x"], out_keys=["h"])
+
+
+def test_masked_reset_cat_frames_matches_cat_frames_through_partial_resets():
+    gen = torch.Generator().manual_seed(0)
+    ours, theirs = _frames(MaskedResetCatFrames), _frames(CatFrames)
+    for step in range(12):
+        x = torch.randn(6, 1, 3, generator=gen)
+        reset = torch.ones(6, dtype=torch.bool) if step == 0 else torch.rand(6, generator=gen) < 0.3
+        if step == 5:
+            reset[:] = False  # a reset call with no row reset
+        outs = []
+        for t in (ours, theirs):
+            td = TensorDict({"x": x.clone()}, [6])
+            outs.append((t._call(td, _reset=reset) if step % 3 == 0 else t._call(td))["h"])
+        torch.testing.assert_close(outs[0], outs[1])
+
+
+def test_masked_reset_cat_frames_resets_without_host_reads():
+    ours, theirs = _frames(MaskedResetCatFrames), _frames(CatFrames)
+    td = TensorDict({"x": torch.zeros(6, 1, 3)}, [6])
+    for t in (ours, theirs):
+        t._call(td.clone(), _reset=torch.ones(6, dtype=torch.bool))  # materialises the buffer
+        t.to("meta")
+    reset = torch.zeros(6, dtype=torch.bool, device="meta")
+    assert ours._call(td.to("meta"), _reset=reset)["h"].shape == (6, 4, 3)
+    with pytest.raises((RuntimeError, NotImplementedError)):
+        theirs._call(td.to("meta"), _reset=reset)
+
+
+def test_masked_reset_cat_frames_refuses_other_padding():
+    with pytest.raises(ValueError, match="padding='same'"):
+        MaskedResetCatFrames(N=2, dim=-2, in_keys=["x"], out_keys=["h"], padding="constant")

@@ -1,7 +1,8 @@
 """The TorchRL transform stack every stage puts on the in-hand env (one place, one order).
 
 Order: joint scaling (``JointScaling``, a sync-free ``ObservationNorm``: joint positions and
-PD targets mapped to [-1, 1] by the joint limits, as HORA feeds them) → ``CatFrames`` histories → ``InitTracker`` →
+PD targets mapped to [-1, 1] by the joint limits, as HORA feeds them) → ``CatFrames`` histories
+(``MaskedResetCatFrames``: partial resets without host syncs) → ``InitTracker`` →
 ``StepCounter`` → ``RewardSum`` → optional blank depth → optional estimate-divergence reset →
 the modules' primers (recurrent windows).
 
@@ -75,6 +76,39 @@ class JointScaling(ObservationNorm):
         return (obs - self.loc) / self.scale
 
 
+class MaskedResetCatFrames(CatFrames):
+    """``CatFrames`` (``padding="same"``, a negative ``dim``) whose partial reset is one masked
+    ``torch.where`` and reads no tensor back to the host.
+
+    TorchRL's transform refills the reset rows through boolean-mask indexing (``_reset.all()``,
+    ``buffer[_reset]``, ...): six host syncs per key per env step, since at 16,384 worlds some
+    episode ends at nearly every step (``benchmarks/sync_audit.py``: 24 of the planner stack's
+    49 syncs per collection step, H200). Stepping is TorchRL's. Arguments as ``CatFrames``.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        if self.padding != "same" or self.dim >= 0:
+            raise ValueError(f"MaskedResetCatFrames needs padding='same' and dim < 0, got "
+                             f"{self.padding!r}, {self.dim}")  # fmt: skip
+
+    def _call(self, next_tensordict, _reset=None):
+        if _reset is None:
+            return super()._call(next_tensordict)
+        for in_key, out_key in zip(self.in_keys, self.out_keys, strict=True):
+            name = f"_cat_buffers_{in_key}"
+            data, buffer = next_tensordict.get(in_key), getattr(self, name)
+            if isinstance(buffer, torch.nn.parameter.UninitializedBuffer):
+                buffer = self._make_missing_buffer(data, name)
+            repeats = [1] * buffer.ndim
+            repeats[self.dim] = self.N
+            mask = _reset.reshape(*_reset.shape, *([1] * (buffer.ndim - _reset.ndim)))
+            # a reset row's window is its first frame repeated (TorchRL's "same" padding)
+            buffer.copy_(torch.where(mask, data.repeat(repeats), buffer))
+            next_tensordict.set(out_key, buffer.clone())
+        return next_tensordict
+
+
 def _blank_depth(env, hw: tuple[int, int]) -> TensorDictPrimer:
     # A primer sets the key at reset and carries it over at every step: constant zeros.
     spec = real_box((1, *hw), device=env.device, low=0.0)
@@ -85,7 +119,7 @@ def _history(in_keys: list, steps: int) -> list[Transform]:
     # CatFrames concatenates along an existing dim: give each frame a time dim of 1 first.
     out_keys = [keys.history_key(k) for k in in_keys]
     return [UnsqueezeTransform(dim=-2, in_keys=in_keys, out_keys=out_keys),
-            CatFrames(N=steps, dim=-2, in_keys=out_keys, out_keys=out_keys)]
+            MaskedResetCatFrames(N=steps, dim=-2, in_keys=out_keys, out_keys=out_keys)]
 
 
 def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = ()) -> TransformedEnv:
