@@ -7,6 +7,7 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
+from torch.overrides import TorchFunctionMode
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase, RewardSum, StepCounter, TransformedEnv
 
@@ -152,10 +153,33 @@ def learner_and_minibatch(device: str, batch: int = 4096, **config):
     return learner, mb
 
 
+class HostToMetaCopies(TorchFunctionMode):
+    """Records every call that puts host data on the meta device (``torch.tensor(x,
+    device=...)``, ``cpu_tensor.to(...)``, ``copy_`` from the CPU): on CUDA each is a
+    host-to-device transfer, which a captured CUDA graph cannot replay. (Arithmetic with 0-d
+    CPU tensors passes: CUDA takes those as kernel arguments.)"""
+
+    _CREATE = (torch.tensor, torch.as_tensor, torch.asarray)
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[str] = []
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):
+        out = func(*args, **(kwargs or {}))
+        to_meta = isinstance(out, torch.Tensor) and out.is_meta
+        cpu_in = any(isinstance(a, torch.Tensor) and a.device.type == "cpu" for a in args)
+        moves = getattr(func, "__name__", "") in ("to", "copy_", "cuda", "_to_copy")
+        if to_meta and (func in self._CREATE or (cpu_in and moves)):
+            self.calls.append(getattr(func, "__qualname__", str(func)))
+        return out
+
+
 def step_on_meta(learner: PPOLearner, mb) -> dict:
-    """One minibatch step with the learner, its optimizer state and ``mb`` on meta tensors
+    """Minibatch steps with the learner, its optimizer state and ``mb`` on meta tensors
     (shapes, no data), where every host read of a tensor value raises, as a device sync
-    would stall the host on CUDA (and break a CUDA graph capture)."""
+    would stall the host on CUDA (and break a CUDA graph capture). The second meta step, once
+    per-device caches are warm, must also copy nothing from the host."""
     learner.minibatch_step(mb)  # creates the optimizer state
     meta = torch.device("meta")
     learner.loss.to(meta)
@@ -166,7 +190,12 @@ def step_on_meta(learner: PPOLearner, mb) -> dict:
     learner.schedule.lr = learner.schedule.lr.to(meta)
     for group in learner.optimizer.param_groups:
         group["lr"] = learner.schedule.lr.clone()
-    return learner.minibatch_step(mb.to(meta))
+    mb = mb.to(meta)
+    learner.minibatch_step(mb)
+    with HostToMetaCopies() as copies:
+        row = learner.minibatch_step(mb)
+    assert not copies.calls, f"host-to-device copies in the step: {copies.calls}"
+    return row
 
 
 def test_minibatch_step_reads_nothing_back_from_the_device():
