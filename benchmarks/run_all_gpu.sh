@@ -2,13 +2,13 @@
 # Every GPU check and benchmark of the project, results to $OUT (or ./gpu-out).
 # Usage on the device machine, after staging the packages (../shared/device/README.md):
 #   DEXHIER_GIT_REV=<rev> bash benchmarks/run_all_gpu.sh [GROUP...]
-# Groups: tests env depth train (default: all four, in that order; each fits one 10-minute
-# device call after the first compile). Each step runs even if an earlier one failed, under
+# Groups: tests env depth train profile (default: all five, in that order; each fits one
+# 10-minute device call after the first compile). Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
 set -u
 out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
-groups=${*:-tests env depth train}
+groups=${*:-tests env depth train profile}
 limit=${STEP_TIMEOUT:-480}
 declare -A rc
 run() {
@@ -25,14 +25,17 @@ for g in $groups; do
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out" ;;
     depth)
       run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out"
-      run depth_points_512 python benchmarks/depth_throughput.py --device cuda --points 512 --worlds 16384 --resolutions 64 --skip-mujoco --tag points-512 --out "$out" ;;
+      run depth_points_512 python benchmarks/depth_throughput.py --device cuda --points 512 --worlds 16384 --resolutions 64 --skip-mujoco --tag points-512 --out "$out"
+      run profile_env_depth python benchmarks/profile_env.py --device cuda --worlds 16384 --depth --out "$out" ;;
     train)
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
+      run train_planner_graph python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --ppo-cuda-graph --out "$out/planner-graph" ;;
+    profile)
       run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --out "$out"
       run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
-    *) echo "unknown group $g (tests env depth train)"; exit 2 ;;
+    *) echo "unknown group $g (tests env depth train profile)"; exit 2 ;;
   esac
 done
 echo "== exit codes"; for k in "${!rc[@]}"; do echo "$k ${rc[$k]}"; done
