@@ -64,7 +64,15 @@ class JointScaling(ObservationNorm):
     TorchRL's transform keeps ``standard_normal`` as a buffer and tests it with ``if`` on every
     call; on CUDA that is one host sync per key per env step. The stack only uses the
     standard-normal form, so the test goes. Arguments and state dict as ``ObservationNorm``
-    (``standard_normal`` must be ``True``).
+    (``standard_normal`` must be ``True``); ``in_keys`` are scaled in place, any shape.
+
+    Example:
+        >>> lo, hi = torch.tensor([-1.0, 0.0]), torch.tensor([1.0, 2.0])
+        >>> t = JointScaling(loc=(hi + lo) / 2, scale=(hi - lo) / 2, in_keys=["q"], standard_normal=True)
+        >>> from tensordict import TensorDict
+        >>> t(TensorDict({"q": torch.stack([lo, hi])}, [2]))["q"]
+        tensor([[-1., -1.],
+                [ 1.,  1.]])
     """
 
     def __init__(self, *args, **kwargs) -> None:
@@ -83,7 +91,18 @@ class MaskedResetCatFrames(CatFrames):
     TorchRL's transform refills the reset rows through boolean-mask indexing (``_reset.all()``,
     ``buffer[_reset]``, ...): six host syncs per key per env step, since at 16,384 worlds some
     episode ends at nearly every step (``benchmarks/sync_audit.py``: 24 of the planner stack's
-    49 syncs per collection step, H200). Stepping is TorchRL's. Arguments as ``CatFrames``.
+    49 syncs per collection step, H200). Stepping is TorchRL's. Arguments as ``CatFrames``;
+    each ``in_key`` [B, 1, D] gives its ``out_key`` window [B, N, D] (``dim=-2``).
+
+    Example:
+        >>> from tensordict import TensorDict
+        >>> t = MaskedResetCatFrames(N=3, dim=-2, in_keys=["x"], out_keys=["h"])
+        >>> frame = lambda a, b: TensorDict({"x": torch.tensor([[[a]], [[b]]])}, [2])
+        >>> _ = t._call(frame(1.0, 2.0), _reset=torch.tensor([True, True]))  # episodes start
+        >>> _ = t._call(frame(11.0, 12.0))  # a step shifts every window
+        >>> t._call(frame(11.0, 30.0), _reset=torch.tensor([False, True]))["h"].squeeze(-1)
+        tensor([[ 1.,  1., 11.],
+                [30., 30., 30.]])
     """
 
     def __init__(self, *args, **kwargs) -> None:
