@@ -106,8 +106,7 @@ def test_ppo_minibatch_step_never_waits_for_the_gpu():
 
 def test_graphed_minibatch_step_matches_the_eager_one():
     """The captured PPO step (``cuda_graph``) reads each new minibatch and updates the same
-    parameters, Adam state and learning rate as the eager step, through warm-up, capture and
-    replays."""
+    parameters and learning rate as the eager step, through warm-up, capture and replays."""
     from test_objectives_ppo import learner_and_minibatch
 
     torch.manual_seed(0)
@@ -115,7 +114,7 @@ def test_graphed_minibatch_step_matches_the_eager_one():
     torch.manual_seed(0)
     graphed, _ = learner_and_minibatch("cuda", cuda_graph=True)
     step = graphed._graph_step()
-    for i in range(6):  # two eager warm-ups, the capture, three replays
+    for i in range(6):  # one eager warm-up, the capture (which also steps), four replays
         mb_i = mb.clone()
         mb_i["obs"] += 0.1 * i  # a new minibatch each time: the graph must read it
         row_e, row_g = eager.minibatch_step(mb_i.clone()), step(mb_i.clone())

@@ -12,8 +12,8 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    per-minibatch advantage standardisation, clipped value loss, global gradient clipping and,
    optionally, HORA's adaptive-KL rate.
 
-With ``config.cuda_graph`` each minibatch step is captured once (``tensordict.nn.CudaGraphModule``,
-after a few eager warm-up steps) and replayed: the step is a few hundred small kernels whose
+With ``config.cuda_graph`` the minibatch step is captured once (``tensordict.nn.CudaGraphModule``,
+after one eager warm-up step) and replayed: the step is a few hundred small kernels whose
 launches from Python, not the GPU, set its time. Adam then runs with ``capturable=True``.
 
 Metrics come back as 0-d tensors (no host sync); call ``float()`` only when logging.
@@ -160,7 +160,8 @@ class PPOLearner:
         return row
 
     def _graph_step(self) -> CudaGraphModule:
-        """The minibatch step as a CUDA graph (captured on its third call, replayed after)."""
+        """The minibatch step as a CUDA graph: its first call runs eagerly (warm-up), the second
+        runs the step and captures it, and later calls replay the capture."""
         if self._graphed_step is None:
             def step(minibatch: TensorDictBase) -> TensorDictBase:
                 return TensorDict(self.minibatch_step(minibatch), batch_size=[])

@@ -188,7 +188,6 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict]]:
     return int(state["iteration"]), list(state.get("curve", []))
 
 
-
 def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: int,
                     exploration: str = "random") -> Collector:
     """The Collector every stage (and every stage benchmark) runs ``parts`` with.
