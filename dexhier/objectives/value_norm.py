@@ -33,7 +33,7 @@ class RunningMeanStd(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        m = torch.where(self.initialised, torch.as_tensor(self.momentum, device=x.device), torch.ones((), device=x.device))
+        m = torch.where(self.initialised, self.momentum, 1.0)  # Python scalars: no host-to-device copy
         self.mean.lerp_(x.mean(), m)
         self.var.lerp_(x.var(unbiased=False), m)
         self.initialised.fill_(True)
