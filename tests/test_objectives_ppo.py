@@ -207,3 +207,15 @@ def test_minibatch_step_reads_nothing_back_from_the_device():
 def test_cuda_graph_option_refuses_the_cpu():
     with pytest.raises(ValueError, match="cuda_graph needs a CUDA device"):
         learner_and_minibatch("cpu", 64, cuda_graph=True)
+
+
+def test_running_mean_std_first_batch_sets_then_momentum_blends():
+    from dexhier.objectives.value_norm import RunningMeanStd
+
+    stats = RunningMeanStd(momentum=0.25)
+    stats.update(torch.tensor([1.0, 3.0]))  # first batch: mean 2, var 1
+    torch.testing.assert_close((stats.mean, stats.var), (torch.tensor(2.0), torch.tensor(1.0)))
+    stats.update(torch.tensor([6.0, 6.0]))  # then lerp by the momentum: 2 + 0.25 * 4, 1 - 0.25
+    torch.testing.assert_close((stats.mean, stats.var), (torch.tensor(3.0), torch.tensor(0.75)))
+    x = torch.tensor([0.5, -2.0])
+    torch.testing.assert_close(stats.denormalize(stats.normalize(x)), x)
