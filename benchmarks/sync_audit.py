@@ -35,7 +35,7 @@ from dexhier.objectives import stage_collector  # noqa: E402
 _TORCH_DIR = str(Path(torch.__file__).parent)
 
 
-def call_site(stack: list[traceback.FrameSummary], depth: int = 2) -> str:
+def call_site(stack: list[traceback.FrameSummary], depth: int = 3) -> str:
     """The ``depth`` innermost frames of ``stack`` outside torch and the warnings machinery."""
     frames = [f for f in reversed(stack) if not f.filename.startswith(_TORCH_DIR)
               and not f.filename.endswith(("warnings.py", __file__))]  # fmt: skip
@@ -50,8 +50,9 @@ def _short(path: str) -> str:
 
 
 @contextmanager
-def count_syncs(device: torch.device):
-    """Counts synchronizing CUDA calls by :func:`call_site` (a no-op counter on the CPU)."""
+def count_syncs(device: torch.device, *, frames: int = 3):
+    """Counts synchronizing CUDA calls by :func:`call_site` (``frames`` deep; a no-op counter
+    on the CPU)."""
     counts: Counter = Counter()
     if device.type != "cuda":
         yield counts
@@ -59,7 +60,7 @@ def count_syncs(device: torch.device):
 
     def record(message, category, filename, lineno, file=None, line=None):
         if "synchroniz" in str(message):
-            counts[call_site(traceback.extract_stack()[:-1])] += 1
+            counts[call_site(traceback.extract_stack()[:-1], frames)] += 1
 
     with warnings.catch_warnings():  # restores showwarning and the filters on exit
         warnings.simplefilter("always")
@@ -82,6 +83,7 @@ def main() -> None:
     add_stage_args(p)
     p.add_argument("--stage", default="planner", choices=["teacher", "planner"])
     p.add_argument("--steps", type=int, default=20, help="calls per timing row")
+    p.add_argument("--frames", type=int, default=3, help="stack frames that name a call site")
     args = parse_stage_args(p)
     _, parts = build_stage(args.stage, args)
     env, policy, device = parts.env, parts.policy, torch.device(args.device)
@@ -89,9 +91,9 @@ def main() -> None:
     batches = iter(stage_collector(parts, frames_per_batch=frames, total_frames=2 * frames))
     batch = next(batches)  # warm-up: compilation, graphs, buffers
     parts.learner.update(batch.clone())
-    with count_syncs(device) as collect:  # one batch: horizon steps of policy, env, collector
+    with count_syncs(device, frames=args.frames) as collect:  # one batch: horizon steps of policy, env, collector
         batch = next(batches)
-    with count_syncs(device) as update:
+    with count_syncs(device, frames=args.frames) as update:
         parts.learner.update(batch)
     rows = rows_of("collect_step", collect, args.horizon) + rows_of("update", update, 1)
     td = env.reset()

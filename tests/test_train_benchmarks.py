@@ -32,3 +32,20 @@ def test_sync_audit_writes_a_row_per_phase(tmp_path):
     (result,) = tmp_path.glob("sync_audit-*-teacher.json")
     rows = json.loads(result.read_text())["rows"]
     assert {(r["phase"], r["site"]) for r in rows} >= {("collect_step", "(all)"), ("update", "(all)")}
+
+
+def test_sync_audit_names_call_sites_outside_torch():
+    import traceback
+
+    import torch
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from sync_audit import call_site
+
+    torch_file = str(Path(torch.__file__).parent / "nn" / "modules" / "module.py")
+    stack = [traceback.FrameSummary(f, n, name) for f, n, name in [
+        (str(ROOT / "dexhier" / "objectives" / "ppo.py"), 10, "update"),
+        ("/x/site-packages/torchrl/objectives/ppo.py", 20, "forward"),
+        (torch_file, 30, "_call_impl"),
+    ]]  # fmt: skip
+    assert call_site(stack, 2) == "torchrl/objectives/ppo.py:20 (forward) < dexhier/objectives/ppo.py:10 (update)"
