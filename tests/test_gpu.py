@@ -123,3 +123,24 @@ def test_graphed_minibatch_step_matches_the_eager_one():
     for p_e, p_g in zip(eager.params, graphed.params, strict=True):
         torch.testing.assert_close(p_g, p_e, rtol=1e-4, atol=1e-6)
     torch.testing.assert_close(graphed.schedule.lr, eager.schedule.lr)
+
+
+def test_planner_minibatch_step_never_waits_and_captures():
+    """The planner's PPO step (composite action, per-head entropy weights) runs without a host
+    sync, and ``ppo.cuda_graph`` captures it (a capture fails on any sync or host copy) and
+    replays it."""
+    from test_ppo_loss import planner_learner_and_minibatch
+
+    parts, mb = planner_learner_and_minibatch("cuda", 64, "ppo.cuda_graph=true")
+    learner = parts.learner
+    learner.minibatch_step(mb.clone())  # warm-up: optimizer state, cuBLAS handles
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        learner.minibatch_step(mb.clone())
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+    step = learner._graph_step()  # CudaGraphModule synchronises by itself: no debug mode here
+    rows = [step(mb.clone()) for _ in range(4)]  # warm-up, capture, two replays
+    assert all(torch.isfinite(v).all() for row in rows for v in row.values())
+    parts.env.close()

@@ -24,21 +24,25 @@ from test_objectives_ppo import step_on_meta  # noqa: E402
 WORLDS = 4
 
 
-@pytest.fixture(scope="module")
-def planner_minibatch():
-    """The smoke planner stage (4 worlds) and one minibatch of its own collected batch."""
+def planner_learner_and_minibatch(device: str = "cpu", worlds: int = WORLDS, *overrides: str):
+    """``(parts, minibatch)``: the smoke planner stage and one minibatch of its own batch."""
     with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / "train_planner"), version_base="1.3"):
-        cfg = compose("config", overrides=["preset=smoke", f"env.num_worlds={WORLDS}", "logger=none"])
+        cfg = compose("config", overrides=["preset=smoke", f"env.num_worlds={worlds}", "logger=none", *overrides])
     torch.manual_seed(0)
-    parts = build_planner_stage(cfg, torch.device("cpu"))
-    frames = WORLDS * int(cfg.horizon)
+    parts = build_planner_stage(cfg, torch.device(device))
+    frames = worlds * int(cfg.horizon)
     collector = stage_collector(parts, frames_per_batch=frames, total_frames=frames)
     batch = next(iter(collector))
     collector.shutdown(close_env=False)
-    learner = parts.learner
-    learner.compute_advantage(batch)
-    learner.buffer.extend(batch.select(*learner.buffer_keys).reshape(-1))
-    yield learner, learner.buffer.sample()
+    parts.learner.compute_advantage(batch)
+    parts.learner.buffer.extend(batch.select(*parts.learner.buffer_keys).reshape(-1))
+    return parts, parts.learner.buffer.sample()
+
+
+@pytest.fixture(scope="module")
+def planner_minibatch():
+    parts, mb = planner_learner_and_minibatch()
+    yield parts.learner, mb
     parts.env.close()
 
 
