@@ -76,9 +76,9 @@ class JointScaling(ObservationNorm):
     """
 
     def __init__(self, *args, **kwargs) -> None:
-        if not kwargs.get("standard_normal", False):
-            raise ValueError("JointScaling is the standard-normal form: pass standard_normal=True")
         super().__init__(*args, **kwargs)
+        if not bool(self.standard_normal):  # a CPU buffer here: read once, at construction
+            raise ValueError("JointScaling is the standard-normal form: pass standard_normal=True")
 
     def _apply_transform(self, obs: torch.Tensor) -> torch.Tensor:
         return (obs - self.loc) / self.scale

@@ -179,8 +179,7 @@ class PPOLearner:
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        # Checkpoints from before the value-clip threshold became a float stored it as a buffer.
-        self.loss.load_state_dict({k: v for k, v in state["loss"].items() if k != "clip_value"})
+        self.loss.load_state_dict(state["loss"])
         self.optimizer.load_state_dict(state["optimizer"])
         if self.schedule is not None:
             self.schedule.load_state_dict(state["schedule"])

@@ -55,6 +55,10 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
             del self._buffers["clip_value"]
             self.clip_value = threshold
 
+    def load_state_dict(self, state_dict, *args, **kwargs):
+        # State dicts of TorchRL's loss (and older checkpoints here) hold the threshold as a buffer.
+        return super().load_state_dict({k: v for k, v in state_dict.items() if k != "clip_value"}, *args, **kwargs)
+
     def _get_entropy(self, dist: torch.distributions.Distribution, adv_shape: torch.Size):
         composite = isinstance(dist, CompositeDistribution)
         heads = dist.dists if composite else {None: dist}

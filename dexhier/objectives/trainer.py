@@ -50,6 +50,13 @@ from dexhier.objectives.episode_metrics import batch_metrics
 EXPLORATION = {"random": ExplorationType.RANDOM, "deterministic": ExplorationType.DETERMINISTIC}
 
 
+def exploration_type(name: str) -> ExplorationType:
+    """TorchRL's exploration type for ``name`` ("random" or "deterministic")."""
+    if name not in EXPLORATION:
+        raise ValueError(f"exploration={name!r}; choose one of {sorted(EXPLORATION)}")
+    return EXPLORATION[name]
+
+
 class Learner(Protocol):
     """What the loop needs from a stage's optimiser (``PPOLearner``, ``SkillDistiller``, …)."""
 
@@ -122,8 +129,7 @@ class LoopConfig:
             raise ValueError(f"need total_frames ({self.total_frames}) >= frames_per_batch ({self.frames_per_batch}) >= 1")
         if self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError("checkpoint_every and log_every must be >= 1 iterations")
-        if self.exploration not in EXPLORATION:
-            raise ValueError(f"exploration={self.exploration!r}; choose one of {sorted(EXPLORATION)}")
+        exploration_type(self.exploration)  # raises on an unknown name
         if self.max_minutes is not None and self.max_minutes <= 0:
             raise ValueError(f"max_minutes must be > 0 (or None for no budget), got {self.max_minutes}")
 
@@ -197,10 +203,8 @@ def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: i
     and episode ends come from ``"done"``.
     The env stack already holds the policy's primers, so the collector adds none.
     """
-    if exploration not in EXPLORATION:
-        raise ValueError(f"exploration={exploration!r}; choose one of {sorted(EXPLORATION)}")
     return Collector(parts.env, parts.policy, frames_per_batch=frames_per_batch, total_frames=total_frames,
-                     exploration_type=EXPLORATION[exploration], track_traj_ids=False,
+                     exploration_type=exploration_type(exploration), track_traj_ids=False,
                      auto_register_policy_transforms=False)  # fmt: skip
 
 
