@@ -87,8 +87,8 @@ def main() -> None:
     args = parse_stage_args(p)
     _, parts = build_stage(args.stage, args)
     env, policy, device = parts.env, parts.policy, torch.device(args.device)
-    frames = args.num_worlds * args.horizon
-    batches = iter(stage_collector(parts, frames_per_batch=frames, total_frames=2 * frames))
+    frames_per_batch = args.num_worlds * args.horizon
+    batches = iter(stage_collector(parts, frames_per_batch=frames_per_batch, total_frames=2 * frames_per_batch))
     batch = next(batches)  # warm-up: compilation, graphs, buffers
     parts.learner.update(batch.clone())
     with count_syncs(device, frames=args.frames) as collect:  # one batch: horizon steps of policy, env, collector

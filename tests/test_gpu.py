@@ -89,18 +89,22 @@ def test_depth_inside_the_captured_step():
     torch.testing.assert_close(from_graph, eager)
 
 
+def _step_without_sync(learner, mb) -> dict:
+    """One minibatch step after a warm-up one, under sync-debug "error" (a sync raises)."""
+    learner.minibatch_step(mb.clone())  # warm-up: optimizer state, cuBLAS handles
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        return learner.minibatch_step(mb.clone())
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+
+
 def test_ppo_minibatch_step_never_waits_for_the_gpu():
     """Loss, backward, clipping, fused Adam and the KL-adaptive rate run without a host sync."""
     from test_objectives_ppo import learner_and_minibatch
 
-    learner, mb = learner_and_minibatch("cuda")
-    learner.minibatch_step(mb)  # warm-up: optimizer state, cuBLAS handles
-    torch.cuda.synchronize()
-    torch.cuda.set_sync_debug_mode("error")
-    try:
-        row = learner.minibatch_step(mb)
-    finally:
-        torch.cuda.set_sync_debug_mode("default")
+    row = _step_without_sync(*learner_and_minibatch("cuda"))
     assert all(torch.isfinite(v).all() for v in row.values())
 
 
@@ -133,13 +137,7 @@ def test_planner_minibatch_step_never_waits_and_captures():
 
     parts, mb = planner_learner_and_minibatch("cuda", 64, "ppo.cuda_graph=true")
     learner = parts.learner
-    learner.minibatch_step(mb.clone())  # warm-up: optimizer state, cuBLAS handles
-    torch.cuda.synchronize()
-    torch.cuda.set_sync_debug_mode("error")
-    try:
-        learner.minibatch_step(mb.clone())
-    finally:
-        torch.cuda.set_sync_debug_mode("default")
+    _step_without_sync(learner, mb)
     step = learner._graph_step()  # CudaGraphModule synchronises by itself: no debug mode here
     rows = [step(mb.clone()) for _ in range(4)]  # warm-up, capture, two replays
     assert all(torch.isfinite(v).all() for row in rows for v in row.values())
