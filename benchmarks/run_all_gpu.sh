@@ -28,9 +28,10 @@ for g in $groups; do
       run depth_points_512 python benchmarks/depth_throughput.py --device cuda --points 512 --worlds 16384 --resolutions 64 --skip-mujoco --tag points-512 --out "$out"
       run profile_env_depth python benchmarks/profile_env.py --device cuda --worlds 16384 --depth --out "$out" ;;
     train)
+      # the full presets graph the PPO step; the eager planner row keeps the comparison in one run
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
-      run train_planner_graph python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --ppo-cuda-graph --out "$out/planner-graph" ;;
+      run train_planner_eager python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-ppo-cuda-graph --out "$out/planner-eager" ;;
     profile)
       run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --out "$out"
       run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"

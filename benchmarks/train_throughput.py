@@ -64,7 +64,8 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon", type=int, default=8)
     p.add_argument("--minibatch", type=int, default=32768)
     p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
-    p.add_argument("--ppo-cuda-graph", action="store_true", help="ppo.cuda_graph=true (graphed minibatch steps)")
+    p.add_argument("--ppo-cuda-graph", action=argparse.BooleanOptionalAction, default=None,
+                   help="graphed PPO minibatch steps on or off (default: the preset's ppo.cuda_graph)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
 
 
@@ -78,7 +79,9 @@ def stage_config(stage: str, args):
     """The stage's hydra config with the benchmark's sizes (an untrained skill for the planner)."""
     overrides = [f"preset={args.preset}", f"device={args.device}", f"env.num_worlds={args.num_worlds}",
                  f"horizon={args.horizon}", f"ppo.minibatch_size={args.minibatch}", "logger=none", "progress=false",
-                 f"env.depth={str(args.depth).lower()}", f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}"]  # fmt: skip
+                 f"env.depth={str(args.depth).lower()}"]  # fmt: skip
+    if args.ppo_cuda_graph is not None:
+        overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
     if stage == "planner":
         overrides.append("skill.allow_untrained=true")
     with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / STAGES[stage][0]), version_base="1.3"):
@@ -104,7 +107,7 @@ def measure(stage: str, args) -> dict:
     train_fps = (last["frames"] - first["frames"]) / max(last["time_s"] - first["time_s"], 1e-9)
     parts.env.close()
     timed = result.curve[1:] or result.curve  # logged iterations after the warm-up one
-    return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": args.ppo_cuda_graph,
+    return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # where an iteration's time goes: collection (policy + env) and the learner's update

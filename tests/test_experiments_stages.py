@@ -84,6 +84,8 @@ def test_full_presets_compose_and_name_every_section():
     for stage in ("train_skill_teacher", "distill_skill", "train_planner", "train_baseline", "train_estimator"):
         cfg = _cfg(stage, Path("/tmp/unused"), "preset=full")
         assert cfg.device == "cuda" and cfg.env.num_worlds == 16384, stage
+        if "ppo" in cfg:  # measured faster on the GPU; its step is checked free of host reads
+            assert cfg.ppo.cuda_graph, stage
 
 
 def _script(out: Path, *extra: str) -> subprocess.CompletedProcess:

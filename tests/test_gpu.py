@@ -129,13 +129,14 @@ def test_graphed_minibatch_step_matches_the_eager_one():
     torch.testing.assert_close(graphed.schedule.lr, eager.schedule.lr)
 
 
-def test_planner_minibatch_step_never_waits_and_captures():
-    """The planner's PPO step (composite action, per-head entropy weights) runs without a host
-    sync, and ``ppo.cuda_graph`` captures it (a capture fails on any sync or host copy) and
-    replays it."""
-    from test_ppo_loss import planner_learner_and_minibatch
+@pytest.mark.parametrize("stage", ["teacher", "planner", "baseline"])
+def test_stage_minibatch_step_never_waits_and_captures(stage):
+    """Each PPO stage's step (the planner's with its composite action and per-head entropy
+    weights) runs without a host sync, and ``ppo.cuda_graph`` (on in every ``full`` preset)
+    captures it (a capture fails on any sync or host copy) and replays it."""
+    from test_ppo_loss import stage_learner_and_minibatch
 
-    parts, mb = planner_learner_and_minibatch("cuda", 64, "ppo.cuda_graph=true")
+    parts, mb = stage_learner_and_minibatch(stage, "cuda", 64, "ppo.cuda_graph=true")
     learner = parts.learner
     _step_without_sync(learner, mb)
     step = learner._graph_step()  # CudaGraphModule synchronises by itself: no debug mode here

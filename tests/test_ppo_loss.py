@@ -1,5 +1,5 @@
-"""The planner's PPO loss: TorchRL's values, without host reads (a composite action with
-per-head entropy weights, where TorchRL's own loss reads back four times per minibatch)."""
+"""The stages' PPO loss: TorchRL's values, without host reads (the planner's composite action
+with per-head entropy weights is where TorchRL's own loss reads back four times per minibatch)."""
 
 from __future__ import annotations
 
@@ -18,18 +18,27 @@ from dexhier.objectives.ppo import make_ppo_loss
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))
 
+from stages.baseline import build_baseline_stage  # noqa: E402
 from stages.planner import build_planner_stage  # noqa: E402
+from stages.teacher import build_teacher_stage  # noqa: E402
 from test_objectives_ppo import step_on_meta  # noqa: E402
 
 WORLDS = 4
+# PPO stage -> (its config folder, its builder)
+PPO_STAGES = {
+    "teacher": ("train_skill_teacher", build_teacher_stage),
+    "planner": ("train_planner", build_planner_stage),
+    "baseline": ("train_baseline", build_baseline_stage),
+}
 
 
-def planner_learner_and_minibatch(device: str = "cpu", worlds: int = WORLDS, *overrides: str):
-    """``(parts, minibatch)``: the smoke planner stage and one minibatch of its own batch."""
-    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / "train_planner"), version_base="1.3"):
+def stage_learner_and_minibatch(stage: str, device: str = "cpu", worlds: int = WORLDS, *overrides: str):
+    """``(parts, minibatch)``: the smoke preset of a PPO stage and one minibatch of its own batch."""
+    folder, build = PPO_STAGES[stage]
+    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / folder), version_base="1.3"):
         cfg = compose("config", overrides=["preset=smoke", f"env.num_worlds={worlds}", "logger=none", *overrides])
     torch.manual_seed(0)
-    parts = build_planner_stage(cfg, torch.device(device))
+    parts = build(cfg, torch.device(device))
     frames = worlds * int(cfg.horizon)
     collector = stage_collector(parts, frames_per_batch=frames, total_frames=frames)
     batch = next(iter(collector))
@@ -41,7 +50,7 @@ def planner_learner_and_minibatch(device: str = "cpu", worlds: int = WORLDS, *ov
 
 @pytest.fixture(scope="module")
 def planner_minibatch():
-    parts, mb = planner_learner_and_minibatch()
+    parts, mb = stage_learner_and_minibatch("planner")
     yield parts.learner, mb
     parts.env.close()
 
@@ -65,3 +74,14 @@ def test_planner_minibatch_step_reads_nothing_back(planner_minibatch):
     learner, mb = planner_minibatch
     row = step_on_meta(copy.deepcopy(learner), mb.clone())
     assert {"loss_objective", "loss_critic", "loss_entropy", "grad_norm"} <= set(row)
+
+
+@pytest.mark.parametrize("stage", ["teacher", "baseline"])
+def test_other_stages_minibatch_step_reads_nothing_back(stage):
+    """Every ``full`` preset turns ``ppo.cuda_graph`` on, which needs a step free of host reads."""
+    parts, mb = stage_learner_and_minibatch(stage)
+    try:
+        row = step_on_meta(parts.learner, mb.clone())
+    finally:
+        parts.env.close()
+    assert {"loss_objective", "loss_critic", "grad_norm"} <= set(row)

@@ -84,7 +84,7 @@ ppo:
   normalize_advantage: true
   normalize_value: true
   value_norm_momentum: 0.01
-  cuda_graph: false        # replay each minibatch step as one CUDA graph (CUDA only)
+  cuda_graph: false        # one CUDA graph per minibatch step (CUDA only; preset=full turns it on)
 
 hydra:
   run:

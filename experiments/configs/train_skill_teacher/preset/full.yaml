@@ -10,3 +10,4 @@ env:
 ppo:
   epochs: 5
   minibatch_size: 32768
+  cuda_graph: true  # one CUDA graph per minibatch step: +17 % planner, +4 % teacher frames/s (H200, 27b80f4)
