@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -19,26 +18,21 @@ OBJECTS = ("cylinder_tall", "tennis_ball")  # 6 variants; cylinders first (conve
 N, RES = 6, 32
 
 
-def _load_benchmark():
-    spec = importlib.util.spec_from_file_location("depth_throughput", ROOT / "benchmarks" / "depth_throughput.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("depth_throughput", mod)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-B = _load_benchmark()
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import depth_baselines as BL  # noqa: E402
+import depth_setup as S  # noqa: E402
+import depth_throughput as B  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def setup():
-    scene = B.load_scene(OBJECTS)
-    qpos, variant = B.grasp_states(scene, N)
-    kin = B.kinematics(scene, qpos, variant)
-    cam = PinholeCamera(B.bench_camera(RES), 1)
-    pos, rot, fovy = B.camera_pose(cam)
-    B.fix_camera(scene.mjm, pos, rot, fovy)
-    ref = B.reference(scene, qpos, variant, cam)
+    scene = S.load_scene(OBJECTS)
+    qpos, variant = S.grasp_states(scene, N)
+    kin = S.kinematics(scene, qpos, variant)
+    cam = PinholeCamera(S.bench_camera(RES), 1)
+    pos, rot, fovy = S.camera_pose(cam)
+    S.fix_camera(scene.mjm, pos, rot, fovy)
+    ref = S.reference(scene, qpos, variant, cam)
     return scene, qpos, variant, kin, cam, ref
 
 
@@ -58,13 +52,13 @@ def test_camera_and_states(setup):
 
 def test_renderers_match_reference(setup):
     scene, qpos, variant, kin, cam, ref = setup
-    samples = B.make_samples(scene, 256)
+    samples = S.make_samples(scene, 256)
     kin_t = {k: torch.from_numpy(v) for k, v in kin.items()}
     var_t = torch.as_tensor(variant, dtype=torch.int32)
-    sec, depth = B.bench_ours(scene, samples, B.bench_camera(RES), kin_t, var_t, N, "cpu", (0, 1, 1))
+    sec, depth = B.bench_ours(scene, samples, S.bench_camera(RES), kin_t, var_t, N, "cpu", (0, 1, 1))
     assert sec > 0 and depth.shape == (N, RES, RES)
-    m = B.mjwarp_model(scene, "cpu")
-    msec, mdepth = B.bench_mjwarp(scene, m, kin, N, RES, *B.camera_pose(cam)[:2], "cpu", (0, 1, 1))
+    m = BL.mjwarp_model(scene, "cpu")
+    msec, mdepth = BL.bench_mjwarp(scene, m, kin, N, RES, *S.camera_pose(cam)[:2], "cpu", (0, 1, 1))
     assert msec > 0 and mdepth.shape == (N, RES, RES)
     for w in range(N):  # per world: a wrong variant (cylinder vs ball) or a clipped rim would show
         assert depth_metrics(mdepth[w], ref[w])["iou"] >= 0.98, w
@@ -93,18 +87,18 @@ def test_cuda_graph_timing(setup):
     dev = "cuda:0"
     kin_t = {k: torch.from_numpy(v).to(dev) for k, v in kin.items()}
     var_t = torch.as_tensor(variant, dtype=torch.int32, device=dev)
-    _, depth = B.bench_ours(scene, B.make_samples(scene, 256), B.bench_camera(RES), kin_t, var_t, N, dev, (1, 2, 2))
-    _, mdepth = B.bench_mjwarp(scene, B.mjwarp_model(scene, dev), kin, N, RES, *B.camera_pose(cam)[:2], dev, (1, 2, 2))
+    _, depth = B.bench_ours(scene, S.make_samples(scene, 256), S.bench_camera(RES), kin_t, var_t, N, dev, (1, 2, 2))
+    _, mdepth = BL.bench_mjwarp(scene, BL.mjwarp_model(scene, dev), kin, N, RES, *S.camera_pose(cam)[:2], dev, (1, 2, 2))
     assert depth_metrics(depth, ref)["iou"] >= 0.9
     assert depth_metrics(mdepth, ref)["iou"] >= 0.95
 
 
 def test_mujoco_renderer_child(setup):
     scene, qpos, variant, kin, cam, ref = setup
-    pos, rot, fovy = B.camera_pose(cam)
+    pos, rot, fovy = S.camera_pose(cam)
     job = {"objects": np.array(OBJECTS), "resolutions": np.array([RES]), "qpos": qpos[:3], "variant": variant[:3],
            f"cam_pos_{RES}": pos, f"cam_rot_{RES}": rot, f"cam_fovy_{RES}": fovy, f"ref_{RES}": ref[:3]}
-    out, how = B.bench_mujoco_renderer(job, timeout=120.0)
+    out, how = BL.bench_mujoco_renderer(job, timeout=120.0)
     if out is None:  # no OpenGL here: the row says why instead of failing the run
         assert how
         pytest.skip(f"mujoco.Renderer unavailable: {how}")
