@@ -87,11 +87,17 @@ def cap_pixel_rect(c: wp.vec3, n: wp.vec3, r: float, sag: float, intr: wp.vec4, 
 
 
 @wp.func
-def pixel_ray(i: int, j: int, intr: wp.vec4) -> wp.vec3:
-    """Camera-frame direction through the centre of pixel (i, j), scaled so -z = 1."""
-    return wp.vec3(
-        (float(i) + 0.5 - intr[2]) / intr[0], -(float(j) + 0.5 - intr[3]) / intr[1], -1.0
-    )
+def ray_coefficients(intr: wp.vec4) -> wp.vec4:
+    """(ax, ay, bx, by) with which pixel (i, j)'s ray is (ax·i + bx, ay·j + by, -1), from the
+    intrinsics (fx, fy, cx, cy): computed once per world, so no pixel divides."""
+    return wp.vec4(1.0 / intr[0], -1.0 / intr[1], (0.5 - intr[2]) / intr[0], (intr[3] - 0.5) / intr[1])
+
+
+@wp.func
+def pixel_ray(i: int, j: int, rc: wp.vec4) -> wp.vec3:
+    """Camera-frame direction through the centre of pixel (i, j), scaled so -z = 1, from the
+    world's :func:`ray_coefficients` ``rc``."""
+    return wp.vec3(rc[0] * float(i) + rc[2], rc[1] * float(j) + rc[3], -1.0)
 
 
 @wp.func

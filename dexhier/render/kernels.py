@@ -2,7 +2,8 @@
 
 One frame is four launches, all on preallocated arrays (CUDA-graph capturable):
 
-1. ``world_prep`` (N threads): object pose in the camera frame, variant index as int32.
+1. ``world_prep`` (N threads): object pose in the camera frame, variant index as int32, and
+   the coefficients of the pixel rays (so no kernel divides per pixel).
 2. ``occluder_prep`` (N x G threads): each hand primitive in the camera frame, the ray origin in
    its local frame, its screen rectangle and its nearest depth.
 3. ``splat_objects`` (N x P threads): every front-facing object surfel is intersected with the
@@ -33,6 +34,7 @@ from dexhier.render.geometry import (
     cap_pixel_rect,
     pixel_ray,
     quat_wxyz_to_mat,
+    ray_coefficients,
     ray_primitive,
 )
 
@@ -48,12 +50,15 @@ def world_prep(
     obj_quat: wp.array[wp.vec4],
     variant: wp.array[Any],
     num_variants: int,
+    intrinsics: wp.array[wp.vec4],
     # out
     obj_rot_cam: wp.array[wp.mat33],
     obj_pos_cam: wp.array[wp.vec3],
     variant_out: wp.array[wp.int32],
+    ray_coef: wp.array[wp.vec4],
 ):
     w = wp.tid()
+    ray_coef[w] = ray_coefficients(intrinsics[w])
     rc_t = wp.transpose(cam_rot[w])
     obj_rot_cam[w] = rc_t @ quat_wxyz_to_mat(obj_quat[w])
     obj_pos_cam[w] = rc_t @ (obj_pos[w] - cam_pos[w])
@@ -109,6 +114,7 @@ def splat_objects(
     obj_rot_cam: wp.array[wp.mat33],
     obj_pos_cam: wp.array[wp.vec3],
     intrinsics: wp.array[wp.vec4],
+    ray_coef: wp.array[wp.vec4],
     width: int,
     height: int,
     znear: float,
@@ -136,6 +142,7 @@ def splat_objects(
     m0 = rot @ wp.vec3(c0[0], c0[1], c0[2])
     m1 = rot @ wp.vec3(c1[0], c1[1], c1[2])
     intr = intrinsics[w]
+    rc = ray_coef[w]
     r2 = r * r
     # bent surfel: a cap of the sphere (centre s, radius rad) tangent at c, when curved enough
     rad = 0.0
@@ -151,7 +158,7 @@ def splat_objects(
     ss = wp.dot(s, s) - rad * rad
     for j in range(rect[1], rect[3] + 1):
         for i in range(rect[0], rect[2] + 1):
-            d = pixel_ray(i, j, intr)
+            d = pixel_ray(i, j, rc)
             den = wp.dot(n, d)
             t = float(NO_HIT)
             if rad > 0.0:
@@ -181,7 +188,7 @@ def resolve(
     occ_origin: wp.array2d[wp.vec3],
     occ_rect: wp.array2d[wp.vec4i],
     occ_zmin: wp.array2d[float],
-    intrinsics: wp.array[wp.vec4],
+    ray_coef: wp.array[wp.vec4],
     width: int,
     quantum: float,
     # in/out
@@ -197,7 +204,7 @@ def resolve(
     z = (float(key) + 0.5) * quantum
     i = pix % width
     j = pix / width
-    d = pixel_ray(i, j, intrinsics[w])
+    d = pixel_ray(i, j, ray_coef[w])
     for g in range(occ_prim.shape[0]):
         rect = occ_rect[w, g]
         if i >= rect[0] and i <= rect[2] and j >= rect[1] and j <= rect[3]:

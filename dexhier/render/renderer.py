@@ -136,6 +136,7 @@ class DepthRenderer:
         self._obj_rot = wp.zeros(n, dtype=wp.mat33, device=dev)
         self._obj_pos = wp.zeros(n, dtype=wp.vec3, device=dev)
         self._variant = wp.zeros(n, dtype=wp.int32, device=dev)
+        self._ray_coef = wp.zeros(n, dtype=wp.vec4, device=dev)
         self._zbuf = wp.full((n, h * w), K.ZBUF_EMPTY, dtype=wp.int32, device=dev)
         self.depth = torch.zeros(n, 1, h, w, dtype=torch.float32, device=self.device)
         self._depth_wp = wp.from_torch(self.depth.view(n, h * w))
@@ -175,8 +176,8 @@ class DepthRenderer:
         variant = as_warp(variant, None, (n,), dev, "variant")
         wp.launch(
             K.world_prep, dim=n, device=dev,
-            inputs=[self._cam_pos, self._cam_rot, obj_pos, obj_quat, variant, self.num_variants],
-            outputs=[self._obj_rot, self._obj_pos, self._variant],
+            inputs=[self._cam_pos, self._cam_rot, obj_pos, obj_quat, variant, self.num_variants, self._intr],
+            outputs=[self._obj_rot, self._obj_pos, self._variant, self._ray_coef],
         )  # fmt: skip
         if self.occluders.count:
             ng = self.occluders.num_geoms
@@ -192,14 +193,14 @@ class DepthRenderer:
             K.splat_objects, dim=(n, self.num_points), device=dev,
             inputs=[self._points, self._normals, self._clip0, self._clip1, self._curv,
                     self._counts, self._radius, self._variant,
-                    self._obj_rot, self._obj_pos, self._intr, self.width, self.height,
+                    self._obj_rot, self._obj_pos, self._intr, self._ray_coef, self.width, self.height,
                     self.config.camera.znear, 1.0 / self.config.quantum],
             outputs=[self._zbuf],
         )  # fmt: skip
         wp.launch(
             K.resolve, dim=(n, self.height * self.width), device=dev,
             inputs=[self._occ_prim, self._occ_size, self._occ_rot, self._occ_origin,
-                    self._occ_rect, self._occ_zmin, self._intr, self.width, self.config.quantum],
+                    self._occ_rect, self._occ_zmin, self._ray_coef, self.width, self.config.quantum],
             outputs=[self._zbuf, self._depth_wp],
         )  # fmt: skip
         return self.depth
