@@ -15,6 +15,8 @@ is rewritten to that fixed pose and FOV for MuJoCo's renderers).
 Renderers (rows ``renderer``):
 - ``dexhier_surfel``: ``DepthRenderer`` as the env builds it (``--points`` surfels per variant on
   the render mesh; hand boxes/capsules occlude analytically).
+- ``dexhier_surfel_fast_math`` (with ``--fast-math``, CUDA): the same with
+  ``DepthRendererConfig(fast_math=True)``, timed in the same run for the comparison.
 - ``mjwarp_bvh``: ``create_render_context`` + ``refit_bvh`` + ``render``, depth only. Per-world
   variants go through MuJoCo Warp's batched model fields (``put_model`` with batch size V for the
   object geom's fields: world ``w`` reads row ``w % V``). It ray-casts the object's collision
@@ -69,11 +71,11 @@ ROW_KEYS = ("renderer", "num_worlds", "resolution", "images_per_s", "speedup_vs_
             "median_abs_err_mm", "note")
 
 
-def bench_ours(scene, samples, cam_cfg, kin, variant, n, device, timing):
+def bench_ours(scene, samples, cam_cfg, kin, variant, n, device, timing, *, fast_math: bool = False):
     """(seconds per call, depth of the first worlds [k, H, W])."""
     r = DepthRenderer.from_mujoco(
         scene.mjm, num_worlds=n, occluder_geoms=[int(g) for g in scene.hand_geoms], samples=samples,
-        config=DepthRendererConfig(camera=cam_cfg), device=device,
+        config=DepthRendererConfig(camera=cam_cfg, fast_math=fast_math), device=device,
     )  # fmt: skip
     xs = [kin[k][:n] for k in ("geom_xpos", "geom_xmat", "obj_pos", "obj_quat")]
     var = variant[:n]
@@ -107,6 +109,8 @@ def main() -> None:
     p.add_argument("--points", type=int, default=InHandConfig.depth_points, help="surfels per variant (env default)")
     p.add_argument("--mujoco-worlds", type=int, default=64, help="worlds mujoco.Renderer renders one by one")
     p.add_argument("--tag", default="", help="suffix of the result file name")
+    p.add_argument("--fast-math", action="store_true",
+                   help="also time DepthRendererConfig(fast_math=True) (CUDA), rows dexhier_surfel_fast_math")
     p.add_argument("--skip-mjwarp", action="store_true")
     p.add_argument("--skip-mujoco", action="store_true")
     args = p.parse_args()
@@ -115,6 +119,9 @@ def main() -> None:
     worlds = args.worlds or ([64, 256] if args.quick else [4096, 16384])
     resolutions = args.resolutions or ([64] if args.quick else [64, 128])
     timing = (1, 3, 2) if args.quick else (3, 5, 20)  # warmup, repeats, iters per repeat
+    if args.fast_math and not device.startswith("cuda"):
+        p.error("--fast-math is a CUDA compile option; drop it on the CPU")
+    fast_math = (False, True) if args.fast_math else (False,)
     t_start = time.perf_counter()
 
     scene = load_scene(tuple(args.objects))
@@ -157,35 +164,38 @@ def main() -> None:
                 m = exc
         for n in worlds:
             k = min(ACC_WORLDS, n)
-            try:
-                sec, depth = bench_ours(scene, samples, cam_cfg, kin, variant_t, n, device, timing)
-                met = depth_metrics(depth[:k], ref[:k])
-                ours = _row("dexhier_surfel", n, res, n / sec, None, met["iou"], met["median_abs_err_mm"],
-                            f"{ours_note}; {acc_note}")
-            except Exception as exc:
-                traceback.print_exc()
-                ours = _row("dexhier_surfel", n, res, note=f"failed: {type(exc).__name__}: {exc}")
-            free_memory(device)
-            rows.append(ours)
-            if args.skip_mjwarp:
-                _progress(ours)
-                continue
-            try:
-                if isinstance(m, Exception):
-                    raise m
-                msec, mdepth = bench_mjwarp(scene, m, kin_np, n, res, cam_pos, cam_rot, device, timing)
-                met = depth_metrics(mdepth, ref[:k])
-                mj = _row("mjwarp_bvh", n, res, n / msec, 1.0, met["iou"], met["median_abs_err_mm"],
-                          f"{mjw_note}; {acc_note}")
-                if ours["images_per_s"] is not None:
-                    ours["speedup_vs_mjwarp"] = ours["images_per_s"] / mj["images_per_s"]
-            except Exception as exc:
-                traceback.print_exc()
-                mj = _row("mjwarp_bvh", n, res, note=f"failed: {type(exc).__name__}: {exc}")
-            free_memory(device)
-            rows.append(mj)
-            _progress(ours)
-            _progress(mj)
+            ours = []
+            for fast in fast_math:
+                name = "dexhier_surfel_fast_math" if fast else "dexhier_surfel"
+                try:
+                    sec, depth = bench_ours(scene, samples, cam_cfg, kin, variant_t, n, device, timing, fast_math=fast)
+                    met = depth_metrics(depth[:k], ref[:k])
+                    ours.append(_row(name, n, res, n / sec, None, met["iou"], met["median_abs_err_mm"],
+                                     f"{ours_note}{'; CUDA fast math' if fast else ''}; {acc_note}"))
+                except Exception as exc:
+                    traceback.print_exc()
+                    ours.append(_row(name, n, res, note=f"failed: {type(exc).__name__}: {exc}"))
+                free_memory(device)
+            rows.extend(ours)
+            mj = None
+            if not args.skip_mjwarp:
+                try:
+                    if isinstance(m, Exception):
+                        raise m
+                    msec, mdepth = bench_mjwarp(scene, m, kin_np, n, res, cam_pos, cam_rot, device, timing)
+                    met = depth_metrics(mdepth, ref[:k])
+                    mj = _row("mjwarp_bvh", n, res, n / msec, 1.0, met["iou"], met["median_abs_err_mm"],
+                              f"{mjw_note}; {acc_note}")
+                    for row in ours:
+                        if row["images_per_s"] is not None:
+                            row["speedup_vs_mjwarp"] = row["images_per_s"] / mj["images_per_s"]
+                except Exception as exc:
+                    traceback.print_exc()
+                    mj = _row("mjwarp_bvh", n, res, note=f"failed: {type(exc).__name__}: {exc}")
+                free_memory(device)
+                rows.append(mj)
+            for row in ours + ([mj] if mj else []):
+                _progress(row)
         del m
 
     tag = "-".join(t for t in ("quick" if args.quick else "", args.tag) if t)

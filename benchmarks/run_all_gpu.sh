@@ -24,7 +24,7 @@ for g in $groups; do
       run env_solver_10_5 python benchmarks/env_throughput.py --device cuda --worlds 16384 --iterations 10 --ls-iterations 5 --tag solver-10-5 --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out" ;;
     depth)
-      run depth_throughput python benchmarks/depth_throughput.py --device cuda --out "$out"
+      run depth_throughput python benchmarks/depth_throughput.py --device cuda --fast-math --out "$out"
       run depth_points_512 python benchmarks/depth_throughput.py --device cuda --points 512 --worlds 16384 --resolutions 64 --skip-mujoco --tag points-512 --out "$out"
       run profile_env_depth python benchmarks/profile_env.py --device cuda --worlds 16384 --depth --out "$out" ;;
     train)

@@ -89,6 +89,33 @@ def test_depth_inside_the_captured_step():
     torch.testing.assert_close(from_graph, eager)
 
 
+def test_fast_math_depth_matches_the_precise_kernels():
+    """DepthRendererConfig.fast_math (approximate division and sqrt) keeps the image: the same
+    object masks to within a few edge pixels and depths within a few 0.01 mm quanta."""
+    import trimesh
+
+    from dexhier.render import DepthRenderer, DepthRendererConfig, sample_surface_points
+    from dexhier.render.scenes import random_states, scene_batch, toy_hand_scene
+
+    mesh = trimesh.creation.cylinder(radius=0.025, height=0.07, sections=48)
+    scene = toy_hand_scene(mesh)
+    b = scene_batch(scene, random_states(scene, 256, seed=2))
+    images = []
+    for fast in (False, True):
+        r = DepthRenderer.from_mujoco(scene.model, num_worlds=256, occluder_geoms=scene.occluder_geoms,
+                                      samples=[sample_surface_points(mesh, 1024)], device="cuda",
+                                      config=DepthRendererConfig(fast_math=fast),
+                                      generator=torch.Generator().manual_seed(0))  # fmt: skip
+        args = [x.cuda() for x in (b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat)]
+        images.append(r.render(*args, torch.zeros(256, dtype=torch.int32, device="cuda")).clone())
+    precise, fast = images
+    mp, mf = precise > 0, fast > 0
+    assert mp.sum() > 256 * 20  # objects are in view (about 35 pixels each on the CPU)
+    assert (mp != mf).sum() <= 1e-3 * mp.sum()
+    both = mp & mf
+    assert (precise[both] - fast[both]).abs().max() <= 5e-5
+
+
 def _step_without_sync(learner, mb) -> dict:
     """One minibatch step after a warm-up one, under sync-debug "error" (a sync raises)."""
     learner.minibatch_step(mb.clone())  # warm-up: optimizer state, cuBLAS handles

@@ -148,3 +148,19 @@ def test_samples_come_grouped_by_facing_so_gpu_warps_cull_together():
     assert warps.all(axis=1).mean() >= 0.4, warps.all(axis=1).mean()
     perm = facing_order(np.random.default_rng(0).normal(size=(100, 3)))
     assert sorted(perm.tolist()) == list(range(100))
+
+
+def test_fast_math_kernels_compile_and_are_refused_off_cuda(setup) -> None:
+    """The fast-math kernels are the same code in their own module: on the CPU (which has no
+    fast-math mode) they give the same image; the option itself is refused there."""
+    from dexhier.render import kernels as K
+
+    scene, samples, b = setup
+    variant = torch.tensor([0, 1, 0, 1, 0, 1])
+    r = _renderer(scene, samples, 3)
+    ref = r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant).clone()
+    r._splat, r._resolve = K.splat_objects_fast_math, K.resolve_fast_math
+    assert torch.equal(r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant), ref)
+    with pytest.raises(ValueError, match="fast_math"):
+        DepthRenderer.from_mujoco(scene.model, num_worlds=6, occluder_geoms=scene.occluder_geoms, samples=samples,
+                                  config=DepthRendererConfig(fast_math=True))  # fmt: skip

@@ -5,6 +5,8 @@ Example:
     ...                       device="cpu", seed=0)
     >>> cfg.num_worlds, cfg.scene.objects
     (4, ('tennis_ball',))
+    >>> make_env_config("rotation", {"depth_noise": {"dropout_prob": 0.05}}, device="cpu", seed=0).depth_noise.dropout_prob
+    0.05
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 
-from dexhier.envs import ENV_REGISTRY, RandomizationConfig, SceneConfig
+from dexhier.envs import ENV_REGISTRY
 from dexhier.envs.config import InHandConfig
 from dexhier.objectives.config_utils import dataclass_from, plain
 
@@ -20,16 +22,14 @@ from dexhier.objectives.config_utils import dataclass_from, plain
 def make_env_config(task: str, options: Mapping | None, *, device: str, seed: int) -> InHandConfig:
     """The env config of ``task`` ("rotation" or "reorient") from ``options``.
 
-    ``options`` takes every field of the task's config; ``scene`` and ``randomization`` are
-    nested mappings; ``depth: true`` renders the ``depth`` observation.
+    ``options`` takes every field of the task's config; the dataclass-typed ones (``scene``,
+    ``randomization``, ``depth_renderer`` with its ``camera``, ``depth_noise``) as nested
+    mappings over their defaults; ``depth: true`` renders the ``depth`` observation.
     """
     if task not in ENV_REGISTRY:
         raise ValueError(f"env task={task!r}; choose one of {sorted(ENV_REGISTRY)}")
     _, cfg_cls = ENV_REGISTRY[task]
-    opts = dict(plain(options) or {})
-    scene = dataclass_from(SceneConfig, opts.pop("scene", None))
-    randomization = dataclass_from(RandomizationConfig, opts.pop("randomization", None))
-    return dataclass_from(cfg_cls, opts, scene=scene, randomization=randomization, device=device, seed=seed)
+    return dataclass_from(cfg_cls, options, device=device, seed=seed)
 
 
 def make_env(task: str, options: Mapping | None, *, device: str, seed: int):

@@ -214,3 +214,15 @@ def resolve(
                     depth[w, pix] = 0.0
                     return
     depth[w, pix] = z
+
+
+def _fast_math(kernel: wp.Kernel) -> wp.Kernel:
+    """``kernel`` compiled in its own module with CUDA fast math (approximate division and
+    square root, denormals flushed); CPU compiles ignore the option."""
+    return wp.kernel(kernel.func, name=f"{kernel.key}_fast_math", enable_backward=False, module="unique",
+                     module_options={"fast_math": True})  # fmt: skip
+
+
+# the per-pixel kernels, where nearly all of a frame's arithmetic is (DepthRendererConfig.fast_math)
+splat_objects_fast_math = _fast_math(splat_objects)
+resolve_fast_math = _fast_math(resolve)

@@ -33,12 +33,16 @@ class DepthRendererConfig:
             oriented disks barely grow the silhouette.
         quantum: depth quantisation of the integer z-buffer (metres); 1e-5 = 0.01 mm.
         max_depth: farthest depth that must be representable (metres).
+        fast_math: compile the per-pixel kernels (splat, resolve) with CUDA fast math:
+            approximate division and square root. CUDA only (the CPU compiler has no such
+            mode, so the option is refused there rather than silently ignored).
     """
 
     camera: CameraConfig = field(default_factory=CameraConfig)
     splat_scale: float = 1.5
     quantum: float = 1.0e-5
     max_depth: float = 10.0
+    fast_math: bool = False
 
     def __post_init__(self) -> None:
         if not (0.5 <= self.splat_scale <= MAX_SPLAT_SCALE):
@@ -104,6 +108,11 @@ class DepthRenderer:
         if self.device.type == "cuda" and self.device.index is None:
             self.device = torch.device("cuda", torch.cuda.current_device())
         self.wp_device = warp_device(self.device)
+        if config.fast_math and self.device.type != "cuda":
+            raise ValueError(f"DepthRendererConfig.fast_math is a CUDA compile option; on {self.device} it would "
+                             "change nothing. Set fast_math=False or render on CUDA.")
+        self._splat = K.splat_objects_fast_math if config.fast_math else K.splat_objects
+        self._resolve = K.resolve_fast_math if config.fast_math else K.resolve
         self.height, self.width = h, w = config.camera.height, config.camera.width
         self.occluders = occluders
         points, normals, counts, spacing, clips, curv = pack_variants(list(samples))
@@ -190,7 +199,7 @@ class DepthRenderer:
                 outputs=[self._occ_rot, self._occ_origin, self._occ_rect, self._occ_zmin],
             )  # fmt: skip
         wp.launch(
-            K.splat_objects, dim=(n, self.num_points), device=dev,
+            self._splat, dim=(n, self.num_points), device=dev,
             inputs=[self._points, self._normals, self._clip0, self._clip1, self._curv,
                     self._counts, self._radius, self._variant,
                     self._obj_rot, self._obj_pos, self._intr, self._ray_coef, self.width, self.height,
@@ -198,7 +207,7 @@ class DepthRenderer:
             outputs=[self._zbuf],
         )  # fmt: skip
         wp.launch(
-            K.resolve, dim=(n, self.height * self.width), device=dev,
+            self._resolve, dim=(n, self.height * self.width), device=dev,
             inputs=[self._occ_prim, self._occ_size, self._occ_rot, self._occ_origin,
                     self._occ_rect, self._occ_zmin, self._ray_coef, self.width, self.config.quantum],
             outputs=[self._zbuf, self._depth_wp],

@@ -29,6 +29,8 @@ env:
   object_pos_noise: 0.0
   object_rot_noise: 0.0
   depth: false
+  # depth_noise, depth_renderer (its camera too): nested options over the env's defaults,
+  # e.g. +env.depth_noise.gaussian_std=0.005 +env.depth_renderer.camera.pos_std=0.0
   use_graph: null
   axes: [0, 1, 2, 3, 4, 5]
   scene:

@@ -69,6 +69,8 @@ env:
   success_bonus: 10.0       # lambda_s
   terminate_on_success: false
   depth: false
+  # depth_noise, depth_renderer (its camera too): nested options over the env's defaults,
+  # e.g. +env.depth_noise.gaussian_std=0.005 +env.depth_renderer.camera.pos_std=0.0
   use_graph: null
   scene:
     objects: [cylinder_short, cylinder_square, cylinder_tall, tennis_ball, apple, piggy_bank]
