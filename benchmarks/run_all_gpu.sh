@@ -31,7 +31,8 @@ for g in $groups; do
       # the full presets graph the PPO step; the eager planner row keeps the comparison in one run
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
-      run train_planner_eager python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-ppo-cuda-graph --out "$out/planner-eager" ;;
+      run train_planner_eager python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-ppo-cuda-graph --out "$out/planner-eager"
+      run train_planner_bf16 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast bf16 --out "$out/planner-bf16" ;;
     profile)
       run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --out "$out"
       run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"

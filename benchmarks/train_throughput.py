@@ -66,6 +66,8 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
     p.add_argument("--ppo-cuda-graph", action=argparse.BooleanOptionalAction, default=None,
                    help="graphed PPO minibatch steps on or off (default: the preset's ppo.cuda_graph)")
+    p.add_argument("--skill-autocast", choices=["bf16", "fp16"], default=None,
+                   help="planner: skill.autocast (the frozen skill in that precision)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
 
 
@@ -84,6 +86,8 @@ def stage_config(stage: str, args):
         overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
     if stage == "planner":
         overrides.append("skill.allow_untrained=true")
+        if args.skill_autocast:
+            overrides.append(f"skill.autocast={args.skill_autocast}")
     with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / STAGES[stage][0]), version_base="1.3"):
         return compose("config", overrides=overrides)
 
@@ -108,6 +112,7 @@ def measure(stage: str, args) -> dict:
     parts.env.close()
     timed = result.curve[1:] or result.curve  # logged iterations after the warm-up one
     return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),
+            "skill_autocast": cfg.skill.get("autocast") if "skill" in cfg else None,
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # where an iteration's time goes: collection (policy + env) and the learner's update

@@ -119,3 +119,19 @@ def test_evaluate_smoke_writes_table_and_sweep(tmp_path):
         assert f"| {policy} | multi |" in table
     assert "| hierarchy | multi | estimate |" in table
     assert (tmp_path / "results.csv").exists() and (tmp_path / "sweep_noise.csv").exists()
+
+
+def test_planner_stage_collects_with_a_bf16_skill():
+    """skill.autocast=bf16: the planner stage builds, and its collected batch keeps float32 keys."""
+    from stages.hierarchy import autocast_dtype
+    from test_ppo_loss import stage_learner_and_minibatch
+
+    parts, mb = stage_learner_and_minibatch("planner", "cpu", 4, "skill.autocast=bf16")
+    try:
+        assert parts.policy.skill_dtype == torch.bfloat16
+        floats = {key: v.dtype for key, v in mb.items(True, True) if v.is_floating_point()}
+        assert ("prev_skill", "z") in floats and set(floats.values()) == {torch.float32}, floats
+    finally:
+        parts.env.close()
+    with pytest.raises(ValueError, match="skill.autocast='fp8'"):
+        autocast_dtype("fp8")

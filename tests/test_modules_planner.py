@@ -23,6 +23,8 @@ from dexhier.modules import (
     PlannerFeatures,
     PlannerStateSource,
     StateEstimator,
+    StudentConfig,
+    StudentSkill,
     export_policy,
     make_from_scratch_actor,
     make_planner_actor,
@@ -157,6 +159,25 @@ def test_per_head_entropy_weights_are_applied():
     axis_entropy = out["composite_entropy"]["plan", "axis_entropy"].mean()
     assert torch.allclose(out["loss_entropy"], -axis_entropy, atol=1e-5)
     assert 0 < float(axis_entropy) <= math.log(7) + 1e-5
+
+
+def test_bf16_skill_keeps_float32_outputs_and_close_actions():
+    """skill_dtype=bfloat16 rounds only the skill's own arithmetic: every output is float32 (as
+    the specs say) and the student's action is within bf16 rounding of the float32 one."""
+    torch.manual_seed(0)
+    cfg = PlannerConfig()
+    planner, skill = make_planner_actor(cfg), StudentSkill(StudentConfig())
+    full = HierarchicalPolicy(planner, skill, config=cfg)
+    half = HierarchicalPolicy(planner, skill, config=cfg, skill_dtype=torch.bfloat16)
+    obs = synthetic_obs(16)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a, b = full(obs.clone()), half(obs.clone())
+    for key in skill.out_keys:
+        assert b.get(key).dtype == torch.float32, key
+    torch.testing.assert_close(b["skill", "action"], a["skill", "action"], atol=0.05, rtol=0.05)
+    assert not torch.equal(b["skill", "action"], a["skill", "action"])  # it did run in bf16
+    with pytest.raises(ValueError, match="skill_dtype"):
+        HierarchicalPolicy(planner, skill, config=cfg, skill_dtype=torch.float64)
 
 
 def test_skill_stays_eval_and_frozen_after_train():

@@ -82,6 +82,11 @@ class HierarchicalPolicy(TensorDictModuleBase):
         config: the planner's :class:`PlannerConfig` (history length, residual switch).
         state_source: where the planner's object state comes from (default: noisy).
         estimator: optional ``StateEstimator`` run first (then use ``source="estimate"``).
+        skill_dtype: run the frozen skill under ``torch.autocast`` in this dtype
+            (``torch.bfloat16`` or ``torch.float16``; None: full precision). Its outputs are cast
+            back to float32, so specs, buffers and the planner's loss are unchanged; only the
+            skill's own arithmetic is rounded. For rollouts of a trained skill, where the
+            skill's CNN and transformer are most of the policy's time.
     """
 
     def __init__(
@@ -92,8 +97,12 @@ class HierarchicalPolicy(TensorDictModuleBase):
         config: PlannerConfig,
         state_source: PlannerStateSource | None = None,
         estimator: TensorDictModuleBase | None = None,
+        skill_dtype: torch.dtype | None = None,
     ):
         super().__init__()
+        if skill_dtype not in (None, torch.bfloat16, torch.float16):
+            raise ValueError(f"skill_dtype must be None, torch.bfloat16 or torch.float16, got {skill_dtype}")
+        self.skill_dtype = skill_dtype
         self.config = config
         self.planner = planner
         self.skill = skill.requires_grad_(False).eval()
@@ -126,8 +135,15 @@ class HierarchicalPolicy(TensorDictModuleBase):
     def _run_skill(self, td: TensorDictBase, rot_axis: torch.Tensor) -> TensorDictBase:
         skill_td = td.select(*self.skill.in_keys, IS_INIT, strict=False)
         skill_td.set(keys.ROT_AXIS, rot_axis)
-        with torch.no_grad():
-            return self.skill(skill_td)
+        dtype = self.skill_dtype
+        with torch.no_grad(), torch.autocast(rot_axis.device.type, dtype=dtype or torch.bfloat16, enabled=dtype is not None):
+            out = self.skill(skill_td)
+        if dtype is not None:  # back to full precision: the env's specs and the buffers hold float32
+            for key in self.skill.out_keys:
+                value = out.get(key)
+                if value.dtype == dtype:
+                    out.set(key, value.float())
+        return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         td = tensordict

@@ -38,7 +38,7 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
         spec = skill_spec(str(cfg.skill.kind), cfg.skill.options)
         planner_spec = spec_options(cfg.model.planner)
         policy = make_hierarchy(planner_spec, build_skill(spec["kind"], spec["options"]).to(device),
-                                device=device, estimator=estimator)
+                                device=device, estimator=estimator, skill_autocast=cfg.skill.get("autocast"))
         return policy, spec, planner_spec
     state = load_checkpoint(planner_checkpoint, map_location=device)
     extra = state.get("extra", {})
@@ -47,7 +47,8 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
     spec = extra["skill_spec"]
     skill = build_skill(spec["kind"], spec["options"]).to(device)
     skill.load_state_dict(state["modules"]["skill"])
-    policy = make_hierarchy(extra["planner_spec"], skill, device=device, estimator=estimator)
+    policy = make_hierarchy(extra["planner_spec"], skill, device=device, estimator=estimator,
+                            skill_autocast=cfg.skill.get("autocast"))
     policy.planner.load_state_dict(state["modules"]["planner"])
     return policy, spec, extra["planner_spec"]
 

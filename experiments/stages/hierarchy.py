@@ -60,12 +60,25 @@ def hierarchy_env(env_options: Mapping, *, policy: HierarchicalPolicy, skill_spe
 
 
 def make_hierarchy(planner_options: Mapping | None, skill: TensorDictModuleBase, *, device: torch.device,
-                   estimator: StateEstimator | None = None) -> HierarchicalPolicy:
-    """``HierarchicalPolicy`` over a fresh planner; with ``estimator`` the planner reads estimates."""
+                   estimator: StateEstimator | None = None, skill_autocast: str | None = None) -> HierarchicalPolicy:
+    """``HierarchicalPolicy`` over a fresh planner; with ``estimator`` the planner reads estimates;
+    ``skill_autocast`` ("bf16", "fp16" or None) runs the frozen skill in that precision."""
     cfg = planner_config(planner_options)
     source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
-    return HierarchicalPolicy(make_planner_actor(cfg), skill, config=cfg, state_source=source,
-                              estimator=estimator).to(device)
+    return HierarchicalPolicy(make_planner_actor(cfg), skill, config=cfg, state_source=source, estimator=estimator,
+                              skill_dtype=autocast_dtype(skill_autocast)).to(device)  # fmt: skip
+
+
+AUTOCAST_DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
+
+
+def autocast_dtype(name: str | None) -> torch.dtype | None:
+    """The dtype of a ``skill.autocast`` setting: "bf16", "fp16" or None (full precision)."""
+    if name is None:
+        return None
+    if name not in AUTOCAST_DTYPES:
+        raise ValueError(f"skill.autocast={name!r}; choose one of {sorted(AUTOCAST_DTYPES)} or null")
+    return AUTOCAST_DTYPES[name]
 
 
 def planner_critic(cfg: PlannerConfig) -> TensorDictSequential:

@@ -55,6 +55,7 @@ skill:
   kind: student             # kind of the untrained skill (teacher | student)
   options:                  # its network options (teacher: TeacherConfig; student: StudentConfig)
     history_steps: 30
+  autocast: null            # bf16 | fp16: the frozen skill's arithmetic in that precision (CUDA rollouts)
 
 model:
   planner:
