@@ -14,7 +14,6 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from dexhier.modules import StudentConfig, StudentSkill, TeacherConfig, make_teacher_skill
-from dexhier.modules.depth_encoder import DepthEncoderConfig
 from dexhier.objectives.checkpoint import load_checkpoint
 from dexhier.objectives.config_utils import dataclass_from, plain
 
@@ -28,9 +27,7 @@ def teacher_config(options: Mapping | None) -> TeacherConfig:
 
 
 def student_config(options: Mapping | None) -> StudentConfig:
-    opts = dict(plain(options) or {})
-    depth = dataclass_from(DepthEncoderConfig, opts.pop("depth", None))
-    return dataclass_from(StudentConfig, opts, depth=depth)
+    return dataclass_from(StudentConfig, options)  # its ``depth`` mapping becomes the DepthEncoderConfig
 
 
 def build_skill(kind: str, options: Mapping | None) -> TensorDictModuleBase:
