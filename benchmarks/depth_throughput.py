@@ -71,11 +71,12 @@ ROW_KEYS = ("renderer", "num_worlds", "resolution", "images_per_s", "speedup_vs_
             "median_abs_err_mm", "note")
 
 
-def bench_ours(scene, samples, cam_cfg, kin, variant, n, device, timing, *, fast_math: bool = False):
+def bench_ours(scene, samples, cam_cfg, kin, variant, n, device, timing, *, fast_math: bool = False,
+               splat_scale: float = DepthRendererConfig.splat_scale):
     """(seconds per call, depth of the first worlds [k, H, W])."""
     r = DepthRenderer.from_mujoco(
         scene.mjm, num_worlds=n, occluder_geoms=[int(g) for g in scene.hand_geoms], samples=samples,
-        config=DepthRendererConfig(camera=cam_cfg, fast_math=fast_math), device=device,
+        config=DepthRendererConfig(camera=cam_cfg, fast_math=fast_math, splat_scale=splat_scale), device=device,
     )  # fmt: skip
     xs = [kin[k][:n] for k in ("geom_xpos", "geom_xmat", "obj_pos", "obj_quat")]
     var = variant[:n]
@@ -107,6 +108,8 @@ def main() -> None:
     p.add_argument("--resolutions", type=int, nargs="+", help="square image sizes (default 64 128; quick 64)")
     p.add_argument("--objects", nargs="+", default=list(TRAIN_OBJECTS), help="scene objects (default: training set)")
     p.add_argument("--points", type=int, default=InHandConfig.depth_points, help="surfels per variant (env default)")
+    p.add_argument("--splat-scale", type=float, default=DepthRendererConfig.splat_scale,
+                   help="surfel disk radius / sample spacing (renderer default)")
     p.add_argument("--mujoco-worlds", type=int, default=64, help="worlds mujoco.Renderer renders one by one")
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--fast-math", action="store_true",
@@ -135,7 +138,7 @@ def main() -> None:
     print(f"scene: {V} variants of {', '.join(args.objects)}; {nmax} grasp states; set-up "
           f"{time.perf_counter() - t_start:.1f} s", flush=True)
     scene_note = f"real Allegro hand + {V} variants ({'/'.join(args.objects)}) round-robin, cached grasps"
-    ours_note = (f"{scene_note}; {args.points} surfels/variant on the render mesh, hand boxes+capsules "
+    ours_note = (f"{scene_note}; {args.points} surfels/variant (splat scale {args.splat_scale:g}) on the render mesh, hand boxes+capsules "
                  f"occlude; timed: render() only")
     mjw_note = (f"{scene_note}; depth only, timed: refit_bvh+render; object = its collision mesh (convex "
                 f"hull of the render mesh), variants via batched geom fields")
@@ -168,7 +171,8 @@ def main() -> None:
             for fast in fast_math:
                 name = "dexhier_surfel_fast_math" if fast else "dexhier_surfel"
                 try:
-                    sec, depth = bench_ours(scene, samples, cam_cfg, kin, variant_t, n, device, timing, fast_math=fast)
+                    sec, depth = bench_ours(scene, samples, cam_cfg, kin, variant_t, n, device, timing, fast_math=fast,
+                                           splat_scale=args.splat_scale)
                     met = depth_metrics(depth[:k], ref[:k])
                     ours.append(_row(name, n, res, n / sec, None, met["iou"], met["median_abs_err_mm"],
                                      f"{ours_note}{'; CUDA fast math' if fast else ''}; {acc_note}"))
