@@ -36,8 +36,9 @@ for g in $groups; do
       run train_planner_eager python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-ppo-cuda-graph --out "$out/planner-eager"
       run train_planner_bf16 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast bf16 --out "$out/planner-bf16" ;;
     profile)
-      run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --out "$out"
-      run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"
+      # eager updates, for the kernel breakdown (graphed ones show one replay)
+      run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --no-ppo-cuda-graph --out "$out"
+      run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --no-ppo-cuda-graph --out "$out"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
     targets)
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out"

@@ -74,6 +74,8 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
 def parse_stage_args(p: argparse.ArgumentParser) -> argparse.Namespace:
     args = p.parse_args()
     args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    if args.skill_autocast and "planner" not in (getattr(args, "stages", None) or [getattr(args, "stage", None)]):
+        p.error("--skill-autocast applies to the planner stage (the only one with a frozen skill)")
     return args
 
 

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import pytest
 from omegaconf import OmegaConf
 
-from dexhier.envs.config import HORA_DEPTH_CAMERA
+from dexhier.envs.config import HORA_DEPTH_CAMERA, InHandConfig
+from dexhier.envs.scene import SceneConfig
 from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.env_factory import make_env_config
 from dexhier.render import DepthNoiseConfig, DepthRendererConfig
@@ -38,8 +41,6 @@ def test_typos_and_bad_values_name_the_nested_field(options, message):
 
 
 def test_a_dataclass_field_without_default_is_built_from_its_type():
-    from dataclasses import dataclass
-
     @dataclass(frozen=True)
     class Outer:
         noise: DepthNoiseConfig
@@ -60,3 +61,20 @@ def test_stage_command_line_reaches_nested_env_options():
                                            "+env.depth_renderer.camera.pos_std=0.0"])  # fmt: skip
     env_cfg = make_env_config("reorient", cfg.env, device="cpu", seed=0)
     assert env_cfg.depth_noise.gaussian_std == 0.005 and env_cfg.depth_renderer.camera.pos_std == 0.0
+
+
+def test_optional_sections_null_means_default_and_mappings_need_a_section():
+    @dataclass(frozen=True)
+    class Holder:
+        noise: DepthNoiseConfig | None = None
+        weights: float | dict = 0.0
+        scene: SceneConfig = field(default_factory=SceneConfig)
+
+    built = dataclass_from(Holder, {"noise": {"offset_std": 0.01}, "weights": {"a": [1, 2]}, "scene": None})
+    assert built.noise == DepthNoiseConfig(offset_std=0.01)  # X | None: the mapping still builds X
+    assert built.weights == {"a": (1, 2)} and built.scene == SceneConfig()  # null: the default
+    assert dataclass_from(Holder, {"noise": None}).noise is None  # None is a value where it is allowed
+    with pytest.raises(ValueError, match=r"Holder.noise: DepthNoiseConfig has no option\(s\) \['ofset_std'\]"):
+        dataclass_from(Holder, {"noise": {"ofset_std": 0.01}})
+    with pytest.raises(TypeError, match="InHandConfig.num_worlds is a <class 'int'>, not a nested section"):
+        dataclass_from(InHandConfig, {"num_worlds": {"a": 1}})

@@ -136,13 +136,15 @@ class HierarchicalPolicy(TensorDictModuleBase):
         skill_td = td.select(*self.skill.in_keys, IS_INIT, strict=False)
         skill_td.set(keys.ROT_AXIS, rot_axis)
         dtype = self.skill_dtype
-        with torch.no_grad(), torch.autocast(rot_axis.device.type, dtype=dtype or torch.bfloat16, enabled=dtype is not None):
+        if dtype is None:
+            with torch.no_grad():
+                return self.skill(skill_td)
+        with torch.no_grad(), torch.autocast(rot_axis.device.type, dtype=dtype):
             out = self.skill(skill_td)
-        if dtype is not None:  # back to full precision: the env's specs and the buffers hold float32
-            for key in self.skill.out_keys:
-                value = out.get(key)
-                if value.dtype == dtype:
-                    out.set(key, value.float())
+        for key in self.skill.out_keys:  # back to float32: the env's specs and the buffers hold it
+            value = out.get(key)
+            if value.dtype == dtype:
+                out.set(key, value.float())
         return out
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

@@ -9,6 +9,7 @@ list of valid ones, so a typo in a config never passes silently.
 from __future__ import annotations
 
 import dataclasses
+import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
@@ -28,8 +29,10 @@ def plain(value: Any) -> Any:
 
 
 def _tupled(value: Any) -> Any:
-    if isinstance(value, list):
+    if isinstance(value, list | tuple):
         return tuple(_tupled(v) for v in value)
+    if isinstance(value, Mapping):
+        return {k: _tupled(v) for k, v in value.items()}
     return value
 
 
@@ -39,8 +42,10 @@ def dataclass_from(cls: type[T], options: Mapping | None, **overrides: Any) -> T
 
     Args:
         cls: a dataclass type.
-        options: its fields as a mapping; a mapping value for a dataclass field updates the
-            field's default (or builds its type where it has none), recursively.
+        options: its fields as a mapping. A mapping given for a dataclass field (``X`` or
+            ``X | None``) updates the field's default, or builds ``X`` where the default is no
+            ``X`` instance, recursively; ``None`` for a field that does not allow None means
+            the field's default (as ``scene: null`` in a YAML file).
         overrides: values that win over ``options``, used as they are.
 
     Example:
@@ -49,51 +54,66 @@ def dataclass_from(cls: type[T], options: Mapping | None, **overrides: Any) -> T
         >>> type(cfg.depth_noise).__name__, cfg.depth_noise.gaussian_std
         ('DepthNoiseConfig', 0.005)
     """
+    values = _field_values(cls, options, base=None)
+    values.update(overrides)
+    return cls(**values)
+
+
+def _field_values(cls: type, options: Mapping | None, base: Any) -> dict[str, Any]:
+    """The validated field values of dataclass ``cls`` given in ``options``; ``base`` (an
+    instance of ``cls`` or None) supplies the defaults of nested dataclass fields."""
     options = dict(plain(options) or {})
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(options) - names)
     if unknown:
         raise ValueError(f"{cls.__name__} has no option(s) {unknown}; valid options: {sorted(names)}")
-    values = {k: _nested(cls, k, v) if isinstance(v, Mapping) else _tupled(v) for k, v in options.items()}
-    values.update(overrides)
-    return cls(**values)
+    return {name: _field_value(cls, name, value, base) for name, value in options.items()}
 
 
-def _nested(cls: type, name: str, value: Mapping) -> Any:
-    """``value`` applied to the dataclass field ``cls.name``: over the field's default where it
-    has one (so ``{"camera": {"height": 48}}`` keeps the rest of that default camera), else
-    built into the field's dataclass type; kept as a dict where the field is no dataclass."""
-    field = next(f for f in dataclasses.fields(cls) if f.name == name)
-    base = field.default if field.default is not dataclasses.MISSING else None
-    if field.default_factory is not dataclasses.MISSING:
-        base = field.default_factory()
+def _field_value(cls: type, name: str, value: Any, base: Any) -> Any:
+    value = plain(value)
+    annotation = _annotation(cls, name)
+    target = _dataclass_in(annotation)
+    if target is None:
+        if isinstance(value, Mapping) and not _allows_mapping(annotation):
+            raise TypeError(f"{cls.__name__}.{name} is a {annotation}, not a nested section; got {dict(value)}")
+        return _tupled(value)
+    default = getattr(base, name) if base is not None else _default(cls, name)
+    if value is None:
+        return None if type(None) in typing.get_args(annotation) else default
+    if not isinstance(value, Mapping):
+        return value  # an instance already (a wrong type fails in the dataclass itself)
     try:
-        if dataclasses.is_dataclass(base) and not isinstance(base, type):
-            return _updated(base, value)
-        field_type = _field_type(cls, name)
-        if isinstance(field_type, type) and dataclasses.is_dataclass(field_type):
-            return dataclass_from(field_type, value)
+        if isinstance(default, target):
+            return dataclasses.replace(default, **_field_values(target, value, default))
+        return target(**_field_values(target, value, None))
     except ValueError as exc:
         raise ValueError(f"{cls.__name__}.{name}: {exc}") from exc
-    return {k: _tupled(v) for k, v in value.items()}
 
 
-def _updated(base: Any, options: Mapping) -> Any:
-    """A copy of the dataclass instance ``base`` with ``options`` (nested mappings likewise)."""
-    names = {f.name for f in dataclasses.fields(base)}
-    unknown = sorted(set(options) - names)
-    if unknown:
-        raise ValueError(f"{type(base).__name__} has no option(s) {unknown}; valid options: {sorted(names)}")
-    values = {}
-    for k, v in options.items():
-        current = getattr(base, k)
-        nested = isinstance(v, Mapping) and dataclasses.is_dataclass(current) and not isinstance(current, type)
-        values[k] = _updated(current, v) if nested else _tupled(v)
-    return dataclasses.replace(base, **values)
-
-
-def _field_type(cls: type, name: str) -> Any:
+def _annotation(cls: type, name: str) -> Any:
     try:
         return typing.get_type_hints(cls)[name]
     except NameError as exc:  # an annotation that cannot be resolved at run time
-        raise TypeError(f"cannot resolve the type of {cls.__name__}.{name} to build it from a mapping: {exc}") from exc
+        raise TypeError(f"cannot resolve the type of {cls.__name__}.{name}: {exc}") from exc
+
+
+def _dataclass_in(annotation: Any) -> type | None:
+    """The dataclass type of a field annotated ``X`` or ``X | None``, else None."""
+    candidates = [a for a in typing.get_args(annotation) if a is not type(None)] or [annotation]
+    if len(candidates) == 1 and isinstance(candidates[0], type) and dataclasses.is_dataclass(candidates[0]):
+        return candidates[0]
+    return None
+
+
+def _allows_mapping(annotation: Any) -> bool:
+    union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
+    members = typing.get_args(annotation) if union else (annotation,)
+    return any(a is Any or a in (dict, Mapping) or typing.get_origin(a) in (dict, Mapping) for a in members)
+
+
+def _default(cls: type, name: str) -> Any:
+    field = next(f for f in dataclasses.fields(cls) if f.name == name)
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None if field.default is dataclasses.MISSING else field.default

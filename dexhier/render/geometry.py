@@ -89,7 +89,7 @@ def cap_pixel_rect(c: wp.vec3, n: wp.vec3, r: float, sag: float, intr: wp.vec4, 
 @wp.func
 def ray_coefficients(intr: wp.vec4) -> wp.vec4:
     """(ax, ay, bx, by) with which pixel (i, j)'s ray is (ax·i + bx, ay·j + by, -1), from the
-    intrinsics (fx, fy, cx, cy): computed once per world, so no pixel divides."""
+    intrinsics (fx, fy, cx, cy): computed once per world, so a pixel's ray takes no division."""
     return wp.vec4(1.0 / intr[0], -1.0 / intr[1], (0.5 - intr[2]) / intr[0], (intr[3] - 0.5) / intr[1])
 
 

@@ -3,7 +3,7 @@
 One frame is four launches, all on preallocated arrays (CUDA-graph capturable):
 
 1. ``world_prep`` (N threads): object pose in the camera frame, variant index as int32, and
-   the coefficients of the pixel rays (so no kernel divides per pixel).
+   the coefficients of the pixel rays (so setting up a pixel's ray takes no division).
 2. ``occluder_prep`` (N x G threads): each hand primitive in the camera frame, the ray origin in
    its local frame, its screen rectangle and its nearest depth.
 3. ``splat_objects`` (N x P threads): every front-facing object surfel is intersected with the

@@ -84,6 +84,9 @@ def _baseline(cfg: DictConfig, device: torch.device):
 
 def build_contenders(cfg: DictConfig, device: torch.device) -> dict[str, Contender]:
     """Every contender the config can build, by name (see the module docstring)."""
+    if cfg.skill.get("autocast") is not None:
+        raise ValueError("evaluate runs every contender in full precision, so that one table compares them; "
+                         "drop skill.autocast")
     common = dict(steps=int(cfg.episode_length), device=device, seed=int(cfg.seed))
     estimator = _estimator(cfg, device)
     noisy, spec, planner_spec = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=None)

@@ -28,8 +28,9 @@ from stages.skills import build_skill, skill_spec
 
 
 def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torch.device, *,
-                   estimator: StateEstimator | None):
-    """(policy, skill spec, planner spec) from a planner checkpoint, or untrained (smoke)."""
+                   estimator: StateEstimator | None, skill_autocast: str | None = None):
+    """(policy, skill spec, planner spec) from a planner checkpoint, or untrained (smoke);
+    ``skill_autocast`` as in :func:`stages.hierarchy.make_hierarchy`."""
     if planner_checkpoint is None:
         if not bool(cfg.allow_untrained):
             raise ValueError("planner_checkpoint is required (a train_planner checkpoint); set it, or "
@@ -38,7 +39,7 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
         spec = skill_spec(str(cfg.skill.kind), cfg.skill.options)
         planner_spec = spec_options(cfg.model.planner)
         policy = make_hierarchy(planner_spec, build_skill(spec["kind"], spec["options"]).to(device),
-                                device=device, estimator=estimator, skill_autocast=cfg.skill.get("autocast"))
+                                device=device, estimator=estimator, skill_autocast=skill_autocast)
         return policy, spec, planner_spec
     state = load_checkpoint(planner_checkpoint, map_location=device)
     extra = state.get("extra", {})
@@ -48,14 +49,15 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
     skill = build_skill(spec["kind"], spec["options"]).to(device)
     skill.load_state_dict(state["modules"]["skill"])
     policy = make_hierarchy(extra["planner_spec"], skill, device=device, estimator=estimator,
-                            skill_autocast=cfg.skill.get("autocast"))
+                            skill_autocast=skill_autocast)
     policy.planner.load_state_dict(state["modules"]["planner"])
     return policy, spec, extra["planner_spec"]
 
 
 def build_estimator_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     estimator = StateEstimator(dataclass_from(EstimatorConfig, cfg.model.estimator)).to(device)
-    policy, spec, planner_spec = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=estimator)
+    policy, spec, planner_spec = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=estimator,
+                                                skill_autocast=cfg.skill.autocast)
     policy.planner.requires_grad_(False)
     train_cfg = dataclass_from(EstimatorTrainConfig, cfg.train)
     reset = EstimateDivergenceReset(max_rot=train_cfg.max_rot, max_pos=train_cfg.max_pos)
@@ -64,4 +66,5 @@ def build_estimator_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     return StageParts(env=env, policy=policy, learner=learner,
                       modules={"estimator": estimator, "planner": policy.planner, "skill": policy.skill},
                       extra={"skill_spec": spec, "planner_spec": planner_spec,
-                             "estimator_spec": spec_options(cfg.model.estimator)})  # fmt: skip
+                             "estimator_spec": spec_options(cfg.model.estimator),
+                             "skill_autocast": cfg.skill.autocast})  # fmt: skip

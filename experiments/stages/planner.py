@@ -21,7 +21,7 @@ from stages.skills import load_skill
 def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     skill, spec = load_skill(cfg.skill.checkpoint, device=device, allow_untrained=bool(cfg.skill.allow_untrained),
                              kind=str(cfg.skill.kind), options=cfg.skill.options)  # fmt: skip
-    policy = make_hierarchy(cfg.model.planner, skill, device=device, skill_autocast=cfg.skill.get("autocast"))
+    policy = make_hierarchy(cfg.model.planner, skill, device=device, skill_autocast=cfg.skill.autocast)
     env = hierarchy_env(cfg.env, policy=policy, skill_spec=spec, device=device, seed=int(cfg.seed))
     critic = planner_critic(policy.config).to(device)
     ppo = dataclass_from(PPOConfig, cfg.ppo, entropy_coeff=policy.config.entropy_coeffs())
@@ -29,4 +29,5 @@ def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
                          frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon), device=device)  # fmt: skip
     return StageParts(env=env, policy=policy, learner=learner,
                       modules={"planner": policy.planner, "critic": critic, "skill": skill},
-                      extra={"skill_spec": spec, "planner_spec": spec_options(cfg.model.planner)})  # fmt: skip
+                      extra={"skill_spec": spec, "planner_spec": spec_options(cfg.model.planner),
+                             "skill_autocast": cfg.skill.autocast})  # fmt: skip
