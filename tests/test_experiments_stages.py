@@ -135,3 +135,15 @@ def test_planner_stage_collects_with_a_bf16_skill():
         parts.env.close()
     with pytest.raises(ValueError, match="skill.autocast='fp8'"):
         autocast_dtype("fp8")
+
+
+def test_quiet_warp_silences_the_kernel_load_log():
+    import warp as wp
+    from stages.runner import quiet_warp
+
+    before = wp.config.log_level
+    try:
+        quiet_warp()
+        assert wp.config.log_level > wp.LOG_INFO  # the "Module ... load" lines are INFO
+    finally:
+        wp.config.log_level = before

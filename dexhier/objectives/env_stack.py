@@ -4,7 +4,8 @@ Order: joint scaling (``JointScaling``, a sync-free ``ObservationNorm``: joint p
 PD targets mapped to [-1, 1] by the joint limits, as HORA feeds them) → ``CatFrames`` histories
 (``MaskedResetCatFrames``: partial resets without host syncs) → ``InitTracker`` →
 ``StepCounter`` → ``RewardSum`` → optional blank depth → optional estimate-divergence reset →
-the modules' primers (recurrent windows).
+the modules' primers (recurrent windows, ``MaskedResetPrimer``). On CUDA the stack's auto-reset
+reads nothing back to the host (``SyncFreeResetEnv``).
 
 Keys added (batch ``[N]``): ``("history", "joint_pos")`` / ``("history", "joint_target")``
 [N, joint_history, 16]; with ``object_history`` > 0 also ``("history", "object_pos_obs")`` [N,
@@ -25,13 +26,13 @@ from torchrl.envs import (
     ObservationNorm,
     RewardSum,
     StepCounter,
-    TensorDictPrimer,
     Transform,
-    TransformedEnv,
     UnsqueezeTransform,
 )
 
 from dexhier.modules import keys
+from dexhier.modules.recurrent import MaskedResetPrimer
+from dexhier.objectives.sync_free_reset import SyncFreeResetEnv
 from dexhier.specs import real_box
 
 
@@ -128,10 +129,10 @@ class MaskedResetCatFrames(CatFrames):
         return next_tensordict
 
 
-def _blank_depth(env, hw: tuple[int, int]) -> TensorDictPrimer:
+def _blank_depth(env, hw: tuple[int, int]) -> MaskedResetPrimer:
     # A primer sets the key at reset and carries it over at every step: constant zeros.
     spec = real_box((1, *hw), device=env.device, low=0.0)
-    return TensorDictPrimer({keys.DEPTH: spec}, default_value=0.0, expand_specs=True)
+    return MaskedResetPrimer({keys.DEPTH: spec}, default_value=0.0, expand_specs=True)
 
 
 def _history(in_keys: list, steps: int) -> list[Transform]:
@@ -141,8 +142,9 @@ def _history(in_keys: list, steps: int) -> list[Transform]:
             MaskedResetCatFrames(N=steps, dim=-2, in_keys=out_keys, out_keys=out_keys)]
 
 
-def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = ()) -> TransformedEnv:
-    """Wrap ``env`` (an ``InHandEnv``) in the stack; ``extra`` transforms (primers, …) go last."""
+def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = ()) -> SyncFreeResetEnv:
+    """Wrap ``env`` (an ``InHandEnv``) in the stack; ``extra`` transforms (primers, …) go last.
+    The result auto-resets without host reads on CUDA (:class:`SyncFreeResetEnv`)."""
     joints = [keys.JOINT_POS, keys.JOINT_TARGET]
     transforms: list[Transform] = []
     if config.scale_joints:
@@ -156,7 +158,7 @@ def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = 
     if config.blank_depth is not None:
         transforms.append(_blank_depth(env, tuple(config.blank_depth)))
     transforms += list(extra)
-    return TransformedEnv(env, Compose(*transforms))
+    return SyncFreeResetEnv(env, Compose(*transforms))
 
 
 def zero_like_depth(num_worlds: int, hw: tuple[int, int], device: torch.device | str) -> torch.Tensor:

@@ -32,7 +32,7 @@ def quiet_warp() -> None:
         import warp as wp
     except ImportError:
         return
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # Warp 1.19 logs by level (its old `quiet` flag no longer does)
 
 
 def loop_config(cfg: DictConfig, frames_per_batch: int) -> LoopConfig:

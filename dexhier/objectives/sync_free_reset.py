@@ -1,0 +1,73 @@
+"""``SyncFreeResetEnv``: TorchRL's auto-reset (``step_and_maybe_reset``) without host reads.
+
+TorchRL's ``maybe_reset`` asks the host whether any world is done (``done.any()``), then
+``reset`` checks the reset rows (``_reset_check_done``: three reads) and merges them into the
+step's data with ``TensorDict.where(..., pad=0)``, which builds a device scalar per key: on
+CUDA each read stalls the host until the GPU has finished, so the host can never queue the
+policy while the physics runs. With 16,384 worlds some episode ends at nearly every step, so
+the ``any()`` test saves no work either. Here the reset runs at every step with the done mask
+as ``"_reset"`` (the in-hand envs and every transform of the stack leave worlds outside the
+mask as they are) and the merge is one ``torch.where`` per key, the same values TorchRL's
+merge gives (keys missing on one side are zeros there, as its ``pad=0``).
+
+Used on CUDA; on the CPU, where a host read costs nothing, TorchRL's own path runs unless
+``always_reset=True`` (the tests compare the two).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import TransformedEnv
+
+
+class SyncFreeResetEnv(TransformedEnv):
+    """``TransformedEnv`` whose ``maybe_reset`` reads nothing back from the device.
+
+    Args:
+        *args, **kwargs: as ``TransformedEnv`` (base env, transform).
+        always_reset: reset through the done mask at every step (no host reads); None (the
+            default) does so on CUDA only and keeps TorchRL's path on the CPU.
+
+    The base env must expose a root ``"done"`` key and accept a partial ``"_reset"`` of the
+    done key's shape (``[N, 1]``) whose all-False value changes nothing; each transform's
+    ``_reset`` must do the same (TorchRL's ``InitTracker``, ``StepCounter`` and ``RewardSum``
+    do; use ``MaskedResetCatFrames`` and ``MaskedResetPrimer`` for windows and primers, whose
+    TorchRL versions read the mask on the host). The reset checks of TorchRL's ``reset``
+    (no world still done after its reset) are skipped on this path.
+
+    Example:
+        >>> import warp; warp.config.log_level = warp.LOG_WARNING  # no compile log in the output
+        >>> from dexhier.envs import RotationConfig, RotationEnv
+        >>> env = SyncFreeResetEnv(RotationEnv(RotationConfig(num_worlds=2, grasp_cache=None)), always_reset=True)
+        >>> td = env.reset()
+        >>> td["action"] = torch.zeros(2, 16)
+        >>> data, next_root = env.step_and_maybe_reset(td)
+        >>> tuple(next_root["joint_pos"].shape), bool(next_root["done"].any())
+        ((2, 16), False)
+    """
+
+    def __init__(self, *args, always_reset: bool | None = None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.always_reset = always_reset
+
+    def maybe_reset(self, tensordict: TensorDictBase) -> TensorDictBase:
+        always = self.always_reset if self.always_reset is not None else self.device.type == "cuda"
+        if not always:
+            return super().maybe_reset(tensordict)
+        if self.reset_keys != ["_reset"] or "done" not in tensordict.keys():
+            raise RuntimeError(f"SyncFreeResetEnv needs one root done key 'done' (reset keys {self.reset_keys})")
+        done = tensordict.get("done")
+        reset_td = self._reset(tensordict.empty().set("_reset", done.clone()))
+        return _merge(tensordict, reset_td, done.reshape(done.shape[0]))
+
+
+def _merge(tensordict: TensorDictBase, reset_td: TensorDictBase, mask: torch.Tensor) -> TensorDictBase:
+    """``tensordict`` with the rows of ``mask`` taken from ``reset_td``, key by key (in place)."""
+    old = set(tensordict.keys(True, True))
+    for key in set(reset_td.keys(True, True)) - {"_reset"}:
+        fresh = reset_td.get(key)
+        value = tensordict.get(key) if key in old else torch.zeros_like(fresh)
+        m = mask.reshape(mask.shape[0], *([1] * (fresh.ndim - 1)))
+        tensordict.set(key, torch.where(m, fresh, value))
+    return tensordict

@@ -1,0 +1,110 @@
+"""The env stack's auto-reset without host reads (``SyncFreeResetEnv``): the same data as
+TorchRL's ``step_and_maybe_reset``, and no tensor value read back in the reset path."""
+
+from __future__ import annotations
+
+import traceback
+
+import torch
+from torch.overrides import TorchFunctionMode
+
+from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
+from dexhier.modules.recurrent import make_window_primer
+from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+
+WORLDS, STEPS = 6, 10
+
+
+def _stack(always_reset: bool):
+    # 3-step episodes and early drops: worlds reset at most steps, not at all at some
+    cfg = RotationConfig(num_worlds=WORLDS, episode_length=3, scene=SceneConfig(objects=("tennis_ball",)), seed=4)
+    primer = make_window_primer({("history", "w"): (4, 2), ("history", "k"): (3,)},
+                                dtypes={("history", "k"): torch.int64})  # fmt: skip
+    env = make_env_stack(RotationEnv(cfg), EnvStackConfig(joint_history=3, object_history=2, blank_depth=(8, 8)),
+                         extra=[primer])  # fmt: skip
+    env.always_reset = always_reset
+    return env
+
+
+def _assert_same(a, b, where: str, skip=()) -> None:
+    keys_a, keys_b = set(a.keys(True, True)), set(b.keys(True, True))
+    assert keys_a == keys_b, (where, keys_a ^ keys_b)
+    for key in keys_a - set(skip):
+        torch.testing.assert_close(a.get(key), b.get(key), msg=lambda m, key=key: f"{where} {key}: {m}")
+
+
+def _level(torchrl_env, ours) -> None:
+    # a reset of no world still draws the env's per-world noise: keep the two streams level
+    ours.base_env._gen.set_state(torchrl_env.base_env._gen.get_state())
+
+
+def _one_step(env):
+    td = env.reset()
+    td["action"] = torch.zeros(WORLDS, 16)
+    return env.step_and_maybe_reset(td)[1]
+
+
+def test_always_reset_gives_torchrls_auto_reset_data():
+    torchrl_env, ours = _stack(False), _stack(True)
+    roots = [_one_step(torchrl_env), _one_step(ours)]
+    _level(torchrl_env, ours)
+    half = (torch.arange(WORLDS) < WORLDS // 2).unsqueeze(-1)  # restarted: their episodes end a step later
+    td_a, td_b = (env.reset(td.set("_reset", half.clone())) for env, td in zip((torchrl_env, ours), roots, strict=True))
+    _assert_same(td_a, td_b, "start")
+    gen = torch.Generator().manual_seed(0)
+    resets = []
+    for step in range(STEPS):
+        action = torch.rand(WORLDS, 16, generator=gen) * 2 - 1
+        td_a["action"], td_b["action"] = action, action.clone()
+        data_a, td_a = torchrl_env.step_and_maybe_reset(td_a)
+        data_b, td_b = ours.step_and_maybe_reset(td_b)
+        _assert_same(data_a, data_b, f"step {step} data")
+        # the finished step's action, which the policy replaces: TorchRL zeroes it in reset rows
+        # of a partial reset only; here it stays
+        _assert_same(td_a, td_b, f"step {step} next root", skip=("action",))
+        resets.append(int(data_a["next", "done"].sum()))
+        _level(torchrl_env, ours)
+    # steps with no, some and all worlds resetting were compared
+    assert 0 in resets and WORLDS // 2 in resets, resets
+    assert bool(td_b["is_init"].any()) or resets[-1] == 0
+
+
+class HostReads(TorchFunctionMode):
+    """Records reads of tensor values on the host (each a device sync on CUDA) outside the
+    in-hand env's own internals (on CUDA those run inside its captured graphs)."""
+
+    READS = {torch.Tensor.__bool__, torch.Tensor.item, torch.Tensor.tolist, torch.Tensor.__int__,
+             torch.Tensor.__float__, torch.Tensor.__index__, torch.Tensor.nonzero, torch.nonzero}  # fmt: skip
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sites: list[str] = []
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        masked = func is torch.Tensor.__getitem__ and torch.is_tensor(args[1]) and args[1].dtype == torch.bool
+        if func in self.READS or masked:
+            stack = traceback.extract_stack()[:-1]
+            if not any("/dexhier/envs/" in f.filename for f in stack):
+                self.sites.append(f"{stack[-1].filename}:{stack[-1].lineno} {getattr(func, '__name__', func)}")
+        return func(*args, **kwargs)
+
+
+def test_the_reset_path_reads_nothing_back():
+    torchrl_env, ours = _stack(False), _stack(True)
+    roots = []
+    half = (torch.arange(WORLDS) < WORLDS // 2).unsqueeze(-1)
+    for env in (torchrl_env, ours):
+        td = env.reset(_one_step(env).set("_reset", half.clone()))  # half the worlds a step behind
+        td["action"] = torch.zeros(WORLDS, 16)
+        _, td = env.step_and_maybe_reset(td)
+        td["action"] = torch.zeros(WORLDS, 16)
+        roots.append(env._step_mdp(env.step(td)))  # the other half ends its episode here
+    assert int(roots[0]["done"].sum()) == WORLDS // 2  # a partial reset is due
+    with HostReads() as torchrl_reads:
+        torchrl_env.maybe_reset(roots[0])
+    with HostReads() as our_reads:
+        ours.maybe_reset(roots[1])
+    assert len(torchrl_reads.sites) >= 3, "the detector should see TorchRL's own reads"
+    assert not our_reads.sites, our_reads.sites
+    assert not bool(roots[1]["done"].any()) and bool(roots[1]["is_init"][WORLDS // 2:].all())
