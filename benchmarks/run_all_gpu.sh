@@ -5,7 +5,8 @@
 # Groups: tests env depth train profile (default: all five, in that order; each fits one
 # 10-minute device call after the first compile), and `targets`: the issues' target rows
 # only (depth 16,384 x 64 with its fast-math variant, the planner with and without the bf16
-# skill, the teacher, the new GPU tests), most important first, for a lease of a few minutes. Each step runs even if an earlier one failed, under
+# skill, the teacher, the new GPU tests, the planner's sync audit, env steps/s), most
+# important first, for a lease of a few minutes. Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
 set -u
 out=${OUT:-gpu-out}; mkdir -p "$out"
@@ -45,7 +46,9 @@ for g in $groups; do
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_bf16 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast bf16 --out "$out/planner-bf16"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
-      run gpu_tests_new python -m pytest -q -m gpu tests -k "stage_minibatch or fast_math" ;;
+      run gpu_tests_new python -m pytest -q -m gpu tests -k "stage_minibatch or fast_math or auto_reset"
+      run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
+      run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
   esac
 done
