@@ -117,27 +117,34 @@ def test_fast_math_depth_matches_the_precise_kernels():
 
 
 def test_stack_auto_reset_never_waits_for_the_gpu():
-    """On CUDA the env stack's auto-reset (SyncFreeResetEnv) runs under sync-debug "error"
-    through a partial reset; TorchRL's own maybe_reset would raise there."""
+    """On CUDA the env stack's auto-reset (SyncFreeResetEnv, with the stages' primers and blank
+    depth) runs under sync-debug "error" through partial resets; TorchRL's own maybe_reset
+    would raise there."""
+    from dexhier.modules.recurrent import make_window_primer
     from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
 
     cfg = RotationConfig(num_worlds=64, device="cuda", grasp_cache=None, scene=SCENE, episode_length=3)
-    env = make_env_stack(RotationEnv(cfg), EnvStackConfig(joint_history=3, object_history=2))
+    primer = make_window_primer({("history", "w"): (4, 2), ("history", "k"): (3,)},
+                                dtypes={("history", "k"): torch.int64})  # fmt: skip
+    env = make_env_stack(RotationEnv(cfg), EnvStackConfig(joint_history=3, object_history=2, blank_depth=(8, 8)),
+                         extra=[primer])  # fmt: skip
     td = env.reset()
     for _ in range(4):  # warm-up through a full reset
         td["action"] = torch.zeros(64, 16, device="cuda")
         _, td = env.step_and_maybe_reset(td)
     td = env.reset(td.set("_reset", (torch.arange(64, device="cuda") < 32).unsqueeze(-1)))
-    for _ in range(3):  # the second half ends its episodes one step before the first
+    partial = 0
+    for _ in range(3):  # the two halves end their episodes at different steps
         td["action"] = torch.zeros(64, 16, device="cuda")
         root = env._step_mdp(env.step(td))
+        partial += int(0 < int(root["done"].sum()) < 64)  # read before the merge rewrites it
         torch.cuda.synchronize()
         torch.cuda.set_sync_debug_mode("error")
         try:
             td = env.maybe_reset(root)
         finally:
             torch.cuda.set_sync_debug_mode("default")
-    assert not bool(td["done"].any())
+    assert partial >= 1 and not bool(td["done"].any())
 
 
 def _step_without_sync(learner, mb) -> dict:

@@ -70,11 +70,13 @@ def test_always_reset_gives_torchrls_auto_reset_data():
 
 
 class HostReads(TorchFunctionMode):
-    """Records reads of tensor values on the host (each a device sync on CUDA) outside the
-    in-hand env's own internals (on CUDA those run inside its captured graphs)."""
+    """Records reads of tensor values on the host (each a device sync on CUDA), except inside
+    the env's two captured functions (on CUDA they replay as graphs, not as Python)."""
 
     READS = {torch.Tensor.__bool__, torch.Tensor.item, torch.Tensor.tolist, torch.Tensor.__int__,
-             torch.Tensor.__float__, torch.Tensor.__index__, torch.Tensor.nonzero, torch.nonzero}  # fmt: skip
+             torch.Tensor.__float__, torch.Tensor.__index__, torch.Tensor.nonzero, torch.nonzero,
+             torch.Tensor.cpu, torch.Tensor.numpy, torch.Tensor.masked_select, torch.masked_select}  # fmt: skip
+    CAPTURED = {"_reset_masked", "_control_step"}
 
     def __init__(self) -> None:
         super().__init__()
@@ -82,10 +84,11 @@ class HostReads(TorchFunctionMode):
 
     def __torch_function__(self, func, types, args=(), kwargs=None):
         kwargs = kwargs or {}
-        masked = func is torch.Tensor.__getitem__ and torch.is_tensor(args[1]) and args[1].dtype == torch.bool
+        index = args[1] if func in (torch.Tensor.__getitem__, torch.Tensor.__setitem__) else None
+        masked = torch.is_tensor(index) and index.dtype == torch.bool
         if func in self.READS or masked:
             stack = traceback.extract_stack()[:-1]
-            if not any("/dexhier/envs/" in f.filename for f in stack):
+            if not any(f.name in self.CAPTURED and "/dexhier/envs/" in f.filename for f in stack):
                 self.sites.append(f"{stack[-1].filename}:{stack[-1].lineno} {getattr(func, '__name__', func)}")
         return func(*args, **kwargs)
 

@@ -80,49 +80,45 @@ def _window_spec(shape: tuple[int, ...], dtype: torch.dtype):
     )
 
 
-class MaskedResetPrimer(TensorDictPrimer):
+class SyncFreePrimer(TensorDictPrimer):
     """``TensorDictPrimer`` with constant defaults whose reset reads nothing back to the host.
 
     TorchRL's primer tests ``_reset.any()`` before it writes its defaults: a host sync per
-    primer per env step on CUDA, since some episode ends at nearly every step. Here the
-    defaults are always written through the mask (``torch.where``), which changes nothing
-    where no world resets. Arguments as ``TensorDictPrimer``, with a constant (not callable,
-    not random) ``default_value``.
+    primer per env step on CUDA, since some episode ends at nearly every step. This one always
+    writes its defaults for every world; the env's reset merge (TorchRL's
+    ``_update_during_reset`` or ``SyncFreeResetEnv``'s) keeps the rows outside the reset mask,
+    as it does for TorchRL's primer. Arguments as ``TensorDictPrimer``, with constant (not
+    callable, not random) defaults.
 
     Example:
         >>> from tensordict import TensorDict
-        >>> p = MaskedResetPrimer(Composite(h=Unbounded(shape=(2, 3))), default_value=0.0, reset_key="_reset")
-        >>> td = TensorDict({"h": torch.ones(2, 3), "_reset": torch.tensor([[True], [False]])}, [2])
-        >>> p._reset(td, td.exclude("_reset"))["h"].sum(-1)
-        tensor([0., 3.])
+        >>> p = SyncFreePrimer(Composite(h=Unbounded(shape=(2, 3))), default_value=0.0, reset_key="_reset")
+        >>> td = TensorDict({"_reset": torch.tensor([[True], [False]])}, [2])
+        >>> p._reset(td, td.empty())["h"].shape
+        torch.Size([2, 3])
     """
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if self.random or callable(self.default_value) or self.call_before_env_reset:
-            raise ValueError("MaskedResetPrimer takes constant defaults only (random=False, a number or a "
+        constant = not callable(self.default_value) and not any(callable(v) for v in self.default_value.values())
+        if self.random or not constant or self.call_before_env_reset:
+            raise ValueError("SyncFreePrimer takes constant defaults only (random=False, a number or a "
                              "mapping of numbers, call_before_env_reset=False)")  # fmt: skip
 
     def _reset_func(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        reset = tensordict.get(self.reset_key, None) if tensordict is not None else None
         parent = self.parent
         if parent is not None and parent.batch_locked and self.primers.shape[: len(parent.shape)] != parent.batch_size:
             self.primers = self._expand_shape(self.primers)
         for key, spec in self.primers.items(True, True):
-            value = torch.full(spec.shape, self.default_value[key], device=spec.device, dtype=spec.dtype)
-            if reset is not None:
-                prev = tensordict.get(key, None)
-                prev = torch.zeros_like(value) if prev is None else prev
-                mask = reset.reshape(*reset.shape[:1], *([1] * (value.ndim - 1)))
-                value = torch.where(mask, value, prev)
-            tensordict_reset.set(key, value)
+            tensordict_reset.set(key, torch.full(spec.shape, self.default_value[key], device=spec.device,
+                                                 dtype=spec.dtype))  # fmt: skip
         return tensordict_reset
 
 
 def make_window_primer(
     shapes: Mapping[NestedKey, Sequence[int]], *, dtypes: Mapping[NestedKey, torch.dtype] | None = None
 ) -> TensorDictPrimer:
-    """A primer (:class:`MaskedResetPrimer`) that zero-initialises each window key with its
+    """A primer (:class:`SyncFreePrimer`) that zero-initialises each window key with its
     per-world shape."""
     dtypes = dtypes or {}
     spec = Composite(
@@ -131,7 +127,7 @@ def make_window_primer(
             for key, shape in shapes.items()
         }
     )
-    return MaskedResetPrimer(spec, expand_specs=True)
+    return SyncFreePrimer(spec, expand_specs=True)
 
 
 def read_state(tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor) -> torch.Tensor:

@@ -4,7 +4,7 @@ Order: joint scaling (``JointScaling``, a sync-free ``ObservationNorm``: joint p
 PD targets mapped to [-1, 1] by the joint limits, as HORA feeds them) → ``CatFrames`` histories
 (``MaskedResetCatFrames``: partial resets without host syncs) → ``InitTracker`` →
 ``StepCounter`` → ``RewardSum`` → optional blank depth → optional estimate-divergence reset →
-the modules' primers (recurrent windows, ``MaskedResetPrimer``). On CUDA the stack's auto-reset
+the modules' primers (recurrent windows, ``SyncFreePrimer``). On CUDA the stack's auto-reset
 reads nothing back to the host (``SyncFreeResetEnv``).
 
 Keys added (batch ``[N]``): ``("history", "joint_pos")`` / ``("history", "joint_target")``
@@ -31,7 +31,7 @@ from torchrl.envs import (
 )
 
 from dexhier.modules import keys
-from dexhier.modules.recurrent import MaskedResetPrimer
+from dexhier.modules.recurrent import SyncFreePrimer
 from dexhier.objectives.sync_free_reset import SyncFreeResetEnv
 from dexhier.specs import real_box
 
@@ -129,10 +129,10 @@ class MaskedResetCatFrames(CatFrames):
         return next_tensordict
 
 
-def _blank_depth(env, hw: tuple[int, int]) -> MaskedResetPrimer:
+def _blank_depth(env, hw: tuple[int, int]) -> SyncFreePrimer:
     # A primer sets the key at reset and carries it over at every step: constant zeros.
     spec = real_box((1, *hw), device=env.device, low=0.0)
-    return MaskedResetPrimer({keys.DEPTH: spec}, default_value=0.0, expand_specs=True)
+    return SyncFreePrimer({keys.DEPTH: spec}, default_value=0.0, expand_specs=True)
 
 
 def _history(in_keys: list, steps: int) -> list[Transform]:

@@ -32,7 +32,7 @@ class SyncFreeResetEnv(TransformedEnv):
     The base env must expose a root ``"done"`` key and accept a partial ``"_reset"`` of the
     done key's shape (``[N, 1]``) whose all-False value changes nothing; each transform's
     ``_reset`` must do the same (TorchRL's ``InitTracker``, ``StepCounter`` and ``RewardSum``
-    do; use ``MaskedResetCatFrames`` and ``MaskedResetPrimer`` for windows and primers, whose
+    do; use ``MaskedResetCatFrames`` and ``SyncFreePrimer`` for windows and primers, whose
     TorchRL versions read the mask on the host). The reset checks of TorchRL's ``reset``
     (no world still done after its reset) are skipped on this path.
 
