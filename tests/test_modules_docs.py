@@ -1,5 +1,5 @@
 """Every module's docstring example runs, in ``dexhier.modules`` and ``dexhier.objectives`` (they
-are the documented usage)."""
+are the documented usage), and in the env modules named below."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import dexhier.modules
 import dexhier.objectives
 
 MODULES = [f"{pkg.__name__}.{m.name}" for pkg in (dexhier.modules, dexhier.objectives)
-           for m in pkgutil.iter_modules(pkg.__path__)]  # fmt: skip
+           for m in pkgutil.iter_modules(pkg.__path__)] + ["dexhier.envs.auto_reset"]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", MODULES)

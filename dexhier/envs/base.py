@@ -18,6 +18,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from dexhier.envs.allegro import JOINT_RANGES, NUM_JOINTS
+from dexhier.envs.auto_reset import SyncFreeAutoReset
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.depth import EnvDepthCamera
 from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler, set_grasp_qpos
@@ -31,7 +32,7 @@ from dexhier.specs import real_box
 PRIV_DIM = 9  # object position (3), scale, mass, friction, centre-of-mass offset (3)
 
 
-class InHandEnv(EnvBase):
+class InHandEnv(SyncFreeAutoReset, EnvBase):
     """Base class of the in-hand tasks; see ``RotationEnv`` and ``ReorientEnv``.
 
     Observation keys (batch ``[N]``): ``joint_pos`` (16, noisy measurement), ``joint_target``

@@ -30,9 +30,9 @@ from torchrl.envs import (
     UnsqueezeTransform,
 )
 
+from dexhier.envs.auto_reset import SyncFreeResetEnv
 from dexhier.modules import keys
 from dexhier.modules.recurrent import SyncFreePrimer
-from dexhier.objectives.sync_free_reset import SyncFreeResetEnv
 from dexhier.specs import real_box
 
 

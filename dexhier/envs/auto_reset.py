@@ -1,4 +1,5 @@
-"""``SyncFreeResetEnv``: TorchRL's auto-reset (``step_and_maybe_reset``) without host reads.
+"""TorchRL's auto-reset (``step_and_maybe_reset``) without host reads: ``SyncFreeAutoReset``
+(a mixin of the in-hand envs) and ``SyncFreeResetEnv`` (the stages' ``TransformedEnv``).
 
 TorchRL's ``maybe_reset`` asks the host whether any world is done (``done.any()``), then
 ``reset`` checks the reset rows (``_reset_check_done``: three reads) and merges them into the
@@ -11,7 +12,9 @@ mask as they are) and the merge is one ``torch.where`` per key, the same values 
 merge gives (keys missing on one side are zeros there, as its ``pad=0``).
 
 Used on CUDA; on the CPU, where a host read costs nothing, TorchRL's own path runs unless
-``always_reset=True`` (the tests compare the two).
+``always_reset=True`` (the tests compare the two). A ``TransformedEnv`` calls its base env's
+``_reset``, not its ``maybe_reset``, so wrap an in-hand env in ``SyncFreeResetEnv`` (as
+``dexhier.objectives.env_stack.make_env_stack`` does) to keep the stack sync-free too.
 """
 
 from __future__ import annotations
@@ -21,20 +24,41 @@ from tensordict import TensorDictBase
 from torchrl.envs import TransformedEnv
 
 
-class SyncFreeResetEnv(TransformedEnv):
-    """``TransformedEnv`` whose ``maybe_reset`` reads nothing back from the device.
+class SyncFreeAutoReset:
+    """Mixin for an ``EnvBase`` (listed before it) whose ``maybe_reset`` reads nothing back.
+
+    The env must expose a root ``"done"`` key and accept a partial ``"_reset"`` of the done
+    key's shape (``[N, 1]``) whose all-False value changes nothing (so must every transform's
+    ``_reset`` in a ``TransformedEnv``: TorchRL's ``InitTracker``, ``StepCounter`` and
+    ``RewardSum`` do; use ``MaskedResetCatFrames`` and ``SyncFreePrimer`` for windows and
+    primers, whose TorchRL versions read the mask on the host). TorchRL's reset checks (no world
+    still done after its reset) are skipped on this path.
+
+    Attributes:
+        always_reset: reset through the done mask at every step (no host reads); None (the
+            default) does so on CUDA only and keeps TorchRL's path on the CPU.
+    """
+
+    always_reset: bool | None = None
+
+    def maybe_reset(self, tensordict: TensorDictBase) -> TensorDictBase:
+        always = self.always_reset if self.always_reset is not None else self.device.type == "cuda"
+        if not always:
+            return super().maybe_reset(tensordict)
+        if self.reset_keys != ["_reset"] or "done" not in tensordict.keys():
+            raise RuntimeError(f"{type(self).__name__} needs one root done key 'done' (reset keys {self.reset_keys})")
+        done = tensordict.get("done")
+        reset_td = self._reset(tensordict.empty().set("_reset", done.clone()))
+        return _merge(tensordict, reset_td, done.reshape(done.shape[0]))
+
+
+class SyncFreeResetEnv(SyncFreeAutoReset, TransformedEnv):
+    """``TransformedEnv`` whose ``maybe_reset`` reads nothing back from the device
+    (:class:`SyncFreeAutoReset`).
 
     Args:
         *args, **kwargs: as ``TransformedEnv`` (base env, transform).
-        always_reset: reset through the done mask at every step (no host reads); None (the
-            default) does so on CUDA only and keeps TorchRL's path on the CPU.
-
-    The base env must expose a root ``"done"`` key and accept a partial ``"_reset"`` of the
-    done key's shape (``[N, 1]``) whose all-False value changes nothing; each transform's
-    ``_reset`` must do the same (TorchRL's ``InitTracker``, ``StepCounter`` and ``RewardSum``
-    do; use ``MaskedResetCatFrames`` and ``SyncFreePrimer`` for windows and primers, whose
-    TorchRL versions read the mask on the host). The reset checks of TorchRL's ``reset``
-    (no world still done after its reset) are skipped on this path.
+        always_reset: see :class:`SyncFreeAutoReset`.
 
     Example:
         >>> import warp; warp.config.log_level = warp.LOG_WARNING  # no compile log in the output
@@ -50,16 +74,6 @@ class SyncFreeResetEnv(TransformedEnv):
     def __init__(self, *args, always_reset: bool | None = None, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self.always_reset = always_reset
-
-    def maybe_reset(self, tensordict: TensorDictBase) -> TensorDictBase:
-        always = self.always_reset if self.always_reset is not None else self.device.type == "cuda"
-        if not always:
-            return super().maybe_reset(tensordict)
-        if self.reset_keys != ["_reset"] or "done" not in tensordict.keys():
-            raise RuntimeError(f"SyncFreeResetEnv needs one root done key 'done' (reset keys {self.reset_keys})")
-        done = tensordict.get("done")
-        reset_td = self._reset(tensordict.empty().set("_reset", done.clone()))
-        return _merge(tensordict, reset_td, done.reshape(done.shape[0]))
 
 
 def _merge(tensordict: TensorDictBase, reset_td: TensorDictBase, mask: torch.Tensor) -> TensorDictBase:
