@@ -36,7 +36,10 @@ class SyncFreeAutoReset:
 
     Attributes:
         always_reset: reset through the done mask at every step (no host reads); None (the
-            default) does so on CUDA only and keeps TorchRL's path on the CPU.
+            default) does so on CUDA only and keeps TorchRL's path on the CPU. The price is one
+            masked-reset graph per step also when no world is done: nothing at training sizes,
+            where some episode ends at nearly every step, but a cost where all episodes run in
+            lock-step (an evaluation of a few worlds); set False there.
     """
 
     always_reset: bool | None = None
