@@ -8,8 +8,12 @@ CUDA each read stalls the host until the GPU has finished, so the host can never
 policy while the physics runs. With 16,384 worlds some episode ends at nearly every step, so
 the ``any()`` test saves no work either. Here the reset runs at every step with the done mask
 as ``"_reset"`` (the in-hand envs and every transform of the stack leave worlds outside the
-mask as they are) and the merge is one ``torch.where`` per key, the same values TorchRL's
-merge gives (keys missing on one side are zeros there, as its ``pad=0``).
+mask as they are) and the merge is one ``torch.where`` per key, the values TorchRL's merge
+gives. A key the reset does not write (the finished step's ``"action"`` and the policy's
+outputs, which the policy rewrites before it reads them) keeps its value, as in TorchRL's full
+reset (its partial one zeroes those rows); a key only the reset writes is zero outside the
+mask, as TorchRL's ``pad=0``. The env's generator is drawn at every step (also when no world
+resets), so CUDA runs are not bit-identical to runs through TorchRL's path.
 
 Used on CUDA; on the CPU, where a host read costs nothing, TorchRL's own path runs unless
 ``always_reset=True`` (the tests compare the two). A ``TransformedEnv`` calls its base env's
