@@ -75,3 +75,24 @@ def test_depth_spec_noise_and_reset(env):
     env.reset(td.set("_reset", torch.tensor([[True], [False]] * (N // 2))))
     new = env.camera.renderer.camera.hfov_deg
     assert torch.equal(new[1::2], fov[1::2]) and not torch.equal(new[::2], fov[::2])
+
+
+def test_partial_reset_draws_only_the_reset_worlds():
+    """A partial reset renders (and noises) only its worlds: the others keep their step's image,
+    and the reset worlds' images are those a full render of their new state gives."""
+    noisy = RotationEnv(RotationConfig(num_worlds=4, scene=SCENE, depth=True, seed=3,
+                                       depth_noise=DepthNoiseConfig(gaussian_std=0.002)))  # fmt: skip
+    td = noisy.reset()
+    td["action"] = torch.zeros(4, 16)
+    stepped = noisy.step(td)["next", "depth"].clone()
+    mask = torch.tensor([True, False, True, False])
+    noisy._reset_mask.copy_(mask)
+    noisy._run_reset()
+    after = noisy.camera.depth.clone()
+    assert torch.equal(after[~mask], stepped[~mask])  # untouched, noise included
+    assert not torch.equal(after[mask], stepped[mask])
+    clean = noisy.camera.renderer.render(noisy.sim.d.geom_xpos, noisy.sim.d.geom_xmat, noisy.camera._pos,
+                                         noisy.camera._quat, noisy.camera._variant).clone()  # fmt: skip
+    drawn = after[mask] > 0
+    assert torch.equal(drawn, clean[mask] > 0)  # the same object pixels, with noise on their depth
+    assert 0 < (after[mask] - clean[mask])[drawn].abs().median() < 0.01

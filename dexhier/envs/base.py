@@ -135,7 +135,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         if self.camera is not None:
             self.camera.reset(mask)
         self._task_reset(mask)
-        self._observe()
+        self._observe(mask)
 
     def _initial_state(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-world reset qpos ``[N, nq]`` and PD targets ``[N, 16]``."""
@@ -171,7 +171,9 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         self.metrics.values.masked_fill_(faults[:, None], 0.0)  # they were computed from NaNs
         self._observe()
 
-    def _observe(self) -> None:
+    def _observe(self, reset: torch.Tensor | None = None) -> None:
+        """Observations of every world; depth only for the ``reset`` worlds where given (the
+        others keep the images of their last step, which a reset leaves as they were)."""
         cfg, sim = self.config, self.sim
         q = sim.data.qpos[:, :16]
         self._obs["joint_pos"].copy_(q + cfg.joint_noise * torch.randn(q.shape, generator=self._gen, device=self.device))
@@ -183,7 +185,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
             # mj_step leaves geom poses from before its last integration, and a reset leaves
             # them at the old state: bring the hand's occluders to the object's instant
             self.sim.kinematics()
-            self.camera.render()
+            self.camera.render(reset)
 
     # -- TorchRL interface ----------------------------------------------------------------------------
     def _output(self) -> TensorDict:

@@ -45,9 +45,12 @@ class EnvDepthCamera:
         self.renderer.camera.reset(mask)
         self.noise.reset(mask)
 
-    def render(self) -> torch.Tensor:
+    def render(self, worlds: torch.Tensor | None = None) -> torch.Tensor:
+        """Renders every world, or only those of ``worlds`` (bool [N]; a reset's worlds: the
+        others keep their images)."""
         pos, quat = self.sim.object_pose()
         self._pos.copy_(pos)  # contiguous buffers with fixed addresses for the kernels
         self._quat.copy_(quat)
-        self.renderer.render(self.sim.d.geom_xpos, self.sim.d.geom_xmat, self._pos, self._quat, self._variant)
-        return self.noise.apply(self.renderer.depth)
+        self.renderer.render(self.sim.d.geom_xpos, self.sim.d.geom_xmat, self._pos, self._quat, self._variant,
+                             worlds=worlds)  # fmt: skip
+        return self.noise.apply(self.renderer.depth, worlds)

@@ -2,8 +2,9 @@
 
 One frame is four launches, all on preallocated arrays (CUDA-graph capturable):
 
-1. ``world_prep`` (N threads): object pose in the camera frame, variant index as int32, and
-   the coefficients of the pixel rays (so setting up a pixel's ray takes no division).
+1. ``world_prep`` (N threads): object pose in the camera frame, variant index as int32 (or
+   ``SKIPPED`` for a world left out of this frame, whose image stays as it was), and the
+   coefficients of the pixel rays (so setting up a pixel's ray takes no division).
 2. ``occluder_prep`` (N x G threads): each hand primitive in the camera frame, the ray origin in
    its local frame, its screen rectangle and its nearest depth.
 3. ``splat_objects`` (N x P threads): every front-facing object surfel is intersected with the
@@ -39,6 +40,8 @@ from dexhier.render.geometry import (
 )
 
 ZBUF_EMPTY = 2147483647  # int32 max: no surface at this pixel
+INVALID = -1  # variant index out of range: the world draws nothing (an empty image)
+SKIPPED = -2  # world not drawn in this frame: its image is left as it was
 MAX_CAP_RADIUS = 0.25  # flatter surfels are drawn as planar disks (float32 precision)
 
 
@@ -51,6 +54,7 @@ def world_prep(
     variant: wp.array[Any],
     num_variants: int,
     intrinsics: wp.array[wp.vec4],
+    drawn: wp.array[wp.int32],
     # out
     obj_rot_cam: wp.array[wp.mat33],
     obj_pos_cam: wp.array[wp.vec3],
@@ -58,13 +62,16 @@ def world_prep(
     ray_coef: wp.array[wp.vec4],
 ):
     w = wp.tid()
+    if drawn[w] == 0:
+        variant_out[w] = SKIPPED
+        return
     ray_coef[w] = ray_coefficients(intrinsics[w])
     rc_t = wp.transpose(cam_rot[w])
     obj_rot_cam[w] = rc_t @ quat_wxyz_to_mat(obj_quat[w])
     obj_pos_cam[w] = rc_t @ (obj_pos[w] - cam_pos[w])
     v = int(variant[w])
     if v < 0 or v >= num_variants:
-        v = -1  # out of range: draws nothing (checked on the host in debug mode)
+        v = INVALID  # checked on the host in debug mode (DepthRenderer.invalid_variants)
     variant_out[w] = wp.int32(v)
 
 
@@ -189,6 +196,7 @@ def resolve(
     occ_rect: wp.array2d[wp.vec4i],
     occ_zmin: wp.array2d[float],
     ray_coef: wp.array[wp.vec4],
+    variant: wp.array[wp.int32],
     width: int,
     quantum: float,
     # in/out
@@ -196,6 +204,8 @@ def resolve(
     depth: wp.array2d[float],
 ):
     w, pix = wp.tid()
+    if variant[w] == SKIPPED:
+        return  # its z-buffer is empty (the splat skipped it) and its image stays
     key = zbuf[w, pix]
     if key == ZBUF_EMPTY:
         depth[w, pix] = 0.0

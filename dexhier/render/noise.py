@@ -88,6 +88,10 @@ class DepthNoise:
         self._obj = torch.zeros(self.shape, dtype=torch.bool, device=self.device)
         self._hit = torch.zeros(self.shape, dtype=torch.bool, device=self.device)
         self._ep = torch.zeros(num_worlds, 1, 1, 1, **f32)
+        self.active = any(v > 0 for v in (config.gaussian_std, config.scale_std, config.offset_std,
+                                          config.dropout_prob, config.false_positive_prob, config.frame_failure_prob))
+        # the images of worlds a partial apply leaves alone (only when some term is on)
+        self._kept = torch.zeros(self.shape if self.active else (0,), **f32)
 
     def reset(self, mask: torch.Tensor | None = None) -> None:
         """Resample the per-episode scale/offset for worlds in ``mask`` (bool [N]; None = all)."""
@@ -100,10 +104,21 @@ class DepthNoise:
             else:
                 torch.where(keep, self._ep, buf, out=buf)
 
-    def apply(self, depth: torch.Tensor) -> torch.Tensor:
-        """Add the configured noise to ``depth`` [N, 1, H, W] in place and return it."""
+    def apply(self, depth: torch.Tensor, worlds: torch.Tensor | None = None) -> torch.Tensor:
+        """Add the configured noise to ``depth`` [N, 1, H, W] in place and return it; with
+        ``worlds`` (bool [N]) only to those worlds' images (the random draws are the same)."""
         if tuple(depth.shape) != self.shape:
             raise ValueError(f"depth must be {self.shape}, got {tuple(depth.shape)}")
+        if not self.active:
+            return depth
+        if worlds is not None:
+            self._kept.copy_(depth)
+        self._noise(depth)
+        if worlds is not None:
+            torch.where(worlds.view(-1, 1, 1, 1), depth, self._kept, out=depth)
+        return depth
+
+    def _noise(self, depth: torch.Tensor) -> None:
         cfg, g = self.config, self.generator
         torch.gt(depth, 0.0, out=self._obj)
         if cfg.scale_std > 0.0 or cfg.offset_std > 0.0:
@@ -129,4 +144,3 @@ class DepthNoise:
         if cfg.frame_failure_prob > 0.0:
             self._frame.uniform_(generator=g)
             depth.mul_(self._frame >= cfg.frame_failure_prob)
-        return depth

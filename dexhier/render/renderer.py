@@ -70,12 +70,14 @@ class DepthRenderer:
         device: torch device ("cpu", "cuda", "cuda:1"); Warp runs on the matching device.
         generator: torch.Generator for the camera randomization (default: seeded with 0).
 
-    ``render(geom_xpos, geom_xmat, obj_pos, obj_quat, variant)`` takes, per world, the geom
+    ``render(geom_xpos, geom_xmat, obj_pos, obj_quat, variant, worlds=None)`` takes, per world, the geom
     poses ``[N, ngeom, 3]`` / ``[N, ngeom, 3, 3]`` (MuJoCo Warp's ``d.geom_xpos``/``d.geom_xmat``,
     Warp arrays or torch tensors), the object body pose ``[N, 3]`` and quaternion wxyz
     ``[N, 4]`` (``d.xpos[:, body]``/``d.xquat[:, body]``) and the variant index ``[N]``
-    (int32 or int64). It launches kernels only, writes into ``self.depth`` (allocated once) and
-    returns it, so it can be captured in a CUDA graph: pass the same arrays at every call then.
+    (int32 or int64); ``worlds`` (bool ``[N]``) draws only those worlds and leaves the other
+    images as they are. It launches kernels only, writes into ``self.depth`` (allocated once)
+    and returns it, so it can be captured in a CUDA graph: pass the same arrays at every call
+    then.
     The camera (``self.camera``) is per world; call ``self.camera.reset(mask)`` on episode reset.
 
     Example:
@@ -146,6 +148,9 @@ class DepthRenderer:
         self._obj_pos = wp.zeros(n, dtype=wp.vec3, device=dev)
         self._variant = wp.zeros(n, dtype=wp.int32, device=dev)
         self._ray_coef = wp.zeros(n, dtype=wp.vec4, device=dev)
+        self._all_drawn = wp.ones(n, dtype=wp.int32, device=dev)
+        self._drawn = wp.ones(n, dtype=wp.int32, device=dev)  # a copy of the caller's ``worlds``
+        self._drawn_t = wp.to_torch(self._drawn)
         self._zbuf = wp.full((n, h * w), K.ZBUF_EMPTY, dtype=wp.int32, device=dev)
         self.depth = torch.zeros(n, 1, h, w, dtype=torch.float32, device=self.device)
         self._depth_wp = wp.from_torch(self.depth.view(n, h * w))
@@ -174,18 +179,25 @@ class DepthRenderer:
             generator=generator,
         )
 
-    def render(self, geom_xpos, geom_xmat, obj_pos, obj_quat, variant) -> torch.Tensor:
-        """Render all worlds; returns ``self.depth`` [N, 1, H, W] (overwritten next call).
+    def render(self, geom_xpos, geom_xmat, obj_pos, obj_quat, variant, worlds=None) -> torch.Tensor:
+        """Render all worlds, or those of the bool ``[N]`` tensor ``worlds``; returns
+        ``self.depth`` [N, 1, H, W] (overwritten next call).
 
         ``geom_xpos``/``geom_xmat`` may be None when there are no occluders.
         """
         n, dev = self.num_worlds, self.wp_device
+        drawn = self._all_drawn
+        if worlds is not None:
+            if tuple(worlds.shape) != (n,) or worlds.dtype != torch.bool:
+                raise ValueError(f"worlds must be a bool tensor of shape ({n},), got {worlds.dtype} {tuple(worlds.shape)}")
+            self._drawn_t.copy_(worlds)
+            drawn = self._drawn
         obj_pos = as_warp(obj_pos, wp.vec3, (n,), dev, "obj_pos")
         obj_quat = as_warp(obj_quat, wp.vec4, (n,), dev, "obj_quat")
         variant = as_warp(variant, None, (n,), dev, "variant")
         wp.launch(
             K.world_prep, dim=n, device=dev,
-            inputs=[self._cam_pos, self._cam_rot, obj_pos, obj_quat, variant, self.num_variants, self._intr],
+            inputs=[self._cam_pos, self._cam_rot, obj_pos, obj_quat, variant, self.num_variants, self._intr, drawn],
             outputs=[self._obj_rot, self._obj_pos, self._variant, self._ray_coef],
         )  # fmt: skip
         if self.occluders.count:
@@ -209,14 +221,15 @@ class DepthRenderer:
         wp.launch(
             self._resolve, dim=(n, self.height * self.width), device=dev,
             inputs=[self._occ_prim, self._occ_size, self._occ_rot, self._occ_origin,
-                    self._occ_rect, self._occ_zmin, self._ray_coef, self.width, self.config.quantum],
+                    self._occ_rect, self._occ_zmin, self._ray_coef, self._variant, self.width,
+                    self.config.quantum],
             outputs=[self._zbuf, self._depth_wp],
         )  # fmt: skip
         return self.depth
 
     def invalid_variants(self) -> int:
         """How many worlds of the last frame had a variant index outside [0, V) (host sync)."""
-        return int((self._variant.numpy() < 0).sum())
+        return int((self._variant.numpy() == K.INVALID).sum())
 
     @property
     def spacing(self) -> np.ndarray:
