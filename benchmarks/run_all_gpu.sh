@@ -46,7 +46,7 @@ for g in $groups; do
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_bf16 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast bf16 --out "$out/planner-bf16"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
-      run gpu_tests_new python -m pytest -q -m gpu tests -k "stage_minibatch or fast_math or auto_reset"
+      run gpu_tests_new python -m pytest -q -m gpu tests -k "stage_minibatch or fast_math or auto_reset or partial_reset_graph"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;

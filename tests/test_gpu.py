@@ -89,6 +89,22 @@ def test_depth_inside_the_captured_step():
     torch.testing.assert_close(from_graph, eager)
 
 
+def test_partial_reset_graph_draws_only_its_worlds():
+    """The captured reset renders only the reset worlds' depth; the others keep their image."""
+    env = _env(RotationEnv, RotationConfig, depth=True)
+    td = env.reset()
+    td["action"] = torch.zeros(64, 16, device="cuda")
+    stepped = env.step(td)["next"]
+    mask = (torch.arange(64, device="cuda") % 2 == 0).unsqueeze(-1)
+    env.reset(stepped.clone().set("_reset", mask))
+    after = env.camera.depth.clone()  # the env's own buffer: the merge would hide a redraw
+    keep = ~mask.squeeze(-1)
+    torch.testing.assert_close(after[keep], stepped["depth"][keep], rtol=0, atol=0)
+    env.sim.kinematics()
+    full = env.camera.render().clone()  # an eager render of every world's current state
+    torch.testing.assert_close(after[~keep], full[~keep])
+
+
 def test_fast_math_depth_matches_the_precise_kernels():
     """DepthRendererConfig.fast_math (approximate division and sqrt) keeps the image: the same
     object masks to within a few edge pixels and depths within a few 0.01 mm quanta."""
