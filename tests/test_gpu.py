@@ -90,8 +90,11 @@ def test_depth_inside_the_captured_step():
 
 
 def test_partial_reset_graph_draws_only_its_worlds():
-    """The captured reset renders only the reset worlds' depth; the others keep their image."""
-    env = _env(RotationEnv, RotationConfig, depth=True)
+    """The captured reset renders (and noises) only the reset worlds' depth; the others keep
+    their image bit for bit (with noise on, a redraw would change it)."""
+    from dexhier.render import DepthNoiseConfig
+
+    env = _env(RotationEnv, RotationConfig, depth=True, depth_noise=DepthNoiseConfig(gaussian_std=0.002))
     td = env.reset()
     td["action"] = torch.zeros(64, 16, device="cuda")
     stepped = env.step(td)["next"]
@@ -102,7 +105,7 @@ def test_partial_reset_graph_draws_only_its_worlds():
     torch.testing.assert_close(after[keep], stepped["depth"][keep], rtol=0, atol=0)
     env.sim.kinematics()
     full = env.camera.render().clone()  # an eager render of every world's current state
-    torch.testing.assert_close(after[~keep], full[~keep])
+    assert torch.equal(after[~keep] > 0, full[~keep] > 0)  # the same object pixels, other noise
 
 
 def test_fast_math_depth_matches_the_precise_kernels():
