@@ -22,8 +22,8 @@ Renderers (rows ``renderer``):
   object geom's fields: world ``w`` reads row ``w % V``). It ray-casts the object's collision
   mesh, which is the convex hull of the render mesh (what MuJoCo simulates).
 - ``mujoco_renderer``: ``mujoco.Renderer`` (OpenGL rasteriser), one world at a time, in a child
-  process (``depth_baselines.py``) so that a missing OpenGL (MUJOCO_GL=egl, then osmesa, then glfw) only costs a row
-  noting 'unavailable: reason'. Its time includes the per-world kinematics and scene update.
+  process (``depth_baselines.py``) so that a missing OpenGL (MUJOCO_GL=egl, then osmesa, then
+  glfw) only costs a row noting 'unavailable: reason'. Its time includes the per-world kinematics and scene update.
 
 Only rendering is timed: kinematics come from classic MuJoCo (per world, with its variant's model
 rows) and are copied into each renderer's inputs. On CUDA every renderer call is captured once as

@@ -86,7 +86,7 @@ def _field_value(cls: type, name: str, value: Any, base: Any) -> Any:
     try:
         if isinstance(default, target):
             return dataclasses.replace(default, **_field_values(target, value, default))
-        return target(**_field_values(target, value, None))
+        return dataclass_from(target, value)
     except ValueError as exc:
         raise ValueError(f"{cls.__name__}.{name}: {exc}") from exc
 
