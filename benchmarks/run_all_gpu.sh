@@ -8,6 +8,7 @@
 # skill, the teacher, the new GPU tests, the planner's sync audit, env steps/s), most
 # important first, for a lease of a few minutes. Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
+# STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
 set -u
 out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
@@ -15,7 +16,9 @@ groups=${*:-tests env depth train profile}
 limit=${STEP_TIMEOUT:-480}
 declare -A rc
 run() {
-  local name=$1; shift; echo "== $name: $*"; local t0=$SECONDS
+  local name=$1; shift
+  if [ -n "${STEPS:-}" ] && [[ " $STEPS " != *" $name "* ]]; then return; fi
+  echo "== $name: $*"; local t0=$SECONDS
   timeout "$limit" "$@" > "$out/$name.log" 2>&1; rc[$name]=$?
   tail -n 8 "$out/$name.log" | grep -v '^Module'; echo "   ($name: $((SECONDS - t0)) s, rc ${rc[$name]})"
 }
