@@ -124,7 +124,7 @@ def test_fast_math_depth_matches_the_precise_kernels():
         r = DepthRenderer.from_mujoco(scene.model, num_worlds=256, occluder_geoms=scene.occluder_geoms,
                                       samples=[sample_surface_points(mesh, 1024)], device="cuda",
                                       config=DepthRendererConfig(fast_math=fast),
-                                      generator=torch.Generator().manual_seed(0))  # fmt: skip
+                                      generator=torch.Generator(device="cuda").manual_seed(0))  # fmt: skip
         args = [x.cuda() for x in (b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat)]
         images.append(r.render(*args, torch.zeros(256, dtype=torch.int32, device="cuda")).clone())
     precise, fast = images

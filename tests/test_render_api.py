@@ -107,6 +107,14 @@ def test_camera_reset_mask() -> None:
     torch.testing.assert_close(eye, torch.eye(3).expand(4, 3, 3), atol=1e-5, rtol=0)
 
 
+def test_camera_refuses_a_generator_on_another_device() -> None:
+    from dexhier.render import PinholeCamera
+
+    # "meta" stands in for CUDA here: the check runs before anything is drawn
+    with pytest.raises(ValueError, match=r"generator is on cpu but the camera on meta.*torch.Generator"):
+        PinholeCamera(CameraConfig(), num_worlds=4, device="meta", generator=torch.Generator())
+
+
 def test_noise_off_by_default_and_seeded() -> None:
     depth = torch.zeros(3, 1, 8, 8)
     depth[:, :, 2:6, 2:6] = 0.3

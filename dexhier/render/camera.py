@@ -130,6 +130,11 @@ class PinholeCamera:
         self.device = torch.device(device)
         if generator is None:
             generator = torch.Generator(device=self.device).manual_seed(0)
+        elif generator.device.type != self.device.type:
+            raise ValueError(
+                f"the camera generator is on {generator.device} but the camera on {self.device}: "
+                f"pass torch.Generator(device={str(self.device)!r}).manual_seed(...)"
+            )
         self.generator = generator
         f32 = {"dtype": torch.float32, "device": self.device}
         self.nominal_pos = torch.tensor(config.position, **f32)
