@@ -14,9 +14,11 @@ is rewritten to that fixed pose and FOV for MuJoCo's renderers).
 
 Renderers (rows ``renderer``):
 - ``dexhier_surfel``: ``DepthRenderer`` as the env builds it (``--points`` surfels per variant on
-  the render mesh; hand boxes/capsules occlude analytically).
+  the render mesh; hand boxes/capsules occlude analytically), with the precise kernels
+  (``fast_math=False``).
 - ``dexhier_surfel_fast_math`` (with ``--fast-math``, CUDA): the same with
-  ``DepthRendererConfig(fast_math=True)``, timed in the same run for the comparison.
+  ``DepthRendererConfig(fast_math=True)``, which is what the renderer's default (``None``) uses
+  on CUDA; timed in the same run for the comparison.
 - ``mjwarp_bvh``: ``create_render_context`` + ``refit_bvh`` + ``render``, depth only. Per-world
   variants go through MuJoCo Warp's batched model fields (``put_model`` with batch size V for the
   object geom's fields: world ``w`` reads row ``w % V``). It ray-casts the object's collision
@@ -113,7 +115,7 @@ def main() -> None:
     p.add_argument("--mujoco-worlds", type=int, default=64, help="worlds mujoco.Renderer renders one by one")
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--fast-math", action="store_true",
-                   help="also time DepthRendererConfig(fast_math=True) (CUDA), rows dexhier_surfel_fast_math")
+                   help="also time DepthRendererConfig(fast_math=True), the CUDA default (rows dexhier_surfel_fast_math)")
     p.add_argument("--skip-mjwarp", action="store_true")
     p.add_argument("--skip-mujoco", action="store_true")
     args = p.parse_args()

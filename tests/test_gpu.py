@@ -120,12 +120,13 @@ def test_fast_math_depth_matches_the_precise_kernels():
     scene = toy_hand_scene(mesh)
     b = scene_batch(scene, random_states(scene, 256, seed=2))
     images = []
-    for fast in (False, True):
+    for fast in (False, None):  # None, the default, is fast math on CUDA
         r = DepthRenderer.from_mujoco(scene.model, num_worlds=256, occluder_geoms=scene.occluder_geoms,
                                       samples=[sample_surface_points(mesh, 1024)], device="cuda",
                                       config=DepthRendererConfig(fast_math=fast),
                                       generator=torch.Generator(device="cuda").manual_seed(0))  # fmt: skip
         args = [x.cuda() for x in (b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat)]
+        assert r.fast_math is (fast is None)
         images.append(r.render(*args, torch.zeros(256, dtype=torch.int32, device="cuda")).clone())
     precise, fast = images
     mp, mf = precise > 0, fast > 0

@@ -166,6 +166,7 @@ def test_fast_math_kernels_compile_and_are_refused_off_cuda(setup) -> None:
     scene, samples, b = setup
     variant = torch.tensor([0, 1, 0, 1, 0, 1])
     r = _renderer(scene, samples, 3)
+    assert r.fast_math is False and r._splat is K.splat_objects  # the default is precise on the CPU
     ref = r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant).clone()
     r._splat, r._resolve = K.splat_objects_fast_math, K.resolve_fast_math
     assert torch.equal(r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant), ref)

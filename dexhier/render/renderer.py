@@ -34,15 +34,18 @@ class DepthRendererConfig:
         quantum: depth quantisation of the integer z-buffer (metres); 1e-5 = 0.01 mm.
         max_depth: farthest depth that must be representable (metres).
         fast_math: compile the per-pixel kernels (splat, resolve) with CUDA fast math:
-            approximate division and square root. CUDA only (the CPU compiler has no such
-            mode, so the option is refused there rather than silently ignored).
+            approximate division and square root. ``None`` (default): on for CUDA, where it
+            gave +15 % images/s at the same IoU and median error (H100, 16,384 worlds, 64x64:
+            8.15M against 7.07M images/s), and off on the CPU. ``True`` is CUDA only (the CPU
+            compiler has no such mode, so it is refused there rather than silently ignored);
+            ``False`` keeps the precise kernels everywhere.
     """
 
     camera: CameraConfig = field(default_factory=CameraConfig)
     splat_scale: float = 1.5
     quantum: float = 1.0e-5
     max_depth: float = 10.0
-    fast_math: bool = False
+    fast_math: bool | None = None
 
     def __post_init__(self) -> None:
         if not (0.5 <= self.splat_scale <= MAX_SPLAT_SCALE):
@@ -111,10 +114,12 @@ class DepthRenderer:
             self.device = torch.device("cuda", torch.cuda.current_device())
         self.wp_device = warp_device(self.device)
         if config.fast_math and self.device.type != "cuda":
-            raise ValueError(f"DepthRendererConfig.fast_math is a CUDA compile option; on {self.device} it would "
-                             "change nothing. Set fast_math=False or render on CUDA.")
-        self._splat = K.splat_objects_fast_math if config.fast_math else K.splat_objects
-        self._resolve = K.resolve_fast_math if config.fast_math else K.resolve
+            raise ValueError(f"DepthRendererConfig.fast_math=True is a CUDA compile option; on {self.device} it "
+                             "would change nothing. Leave it None (on for CUDA only), set False, or render on CUDA.")
+        # whether the kernels in use are the fast-math build (config None: CUDA yes, CPU no)
+        self.fast_math = self.device.type == "cuda" if config.fast_math is None else config.fast_math
+        self._splat = K.splat_objects_fast_math if self.fast_math else K.splat_objects
+        self._resolve = K.resolve_fast_math if self.fast_math else K.resolve
         self.height, self.width = h, w = config.camera.height, config.camera.width
         self.occluders = occluders
         points, normals, counts, spacing, clips, curv = pack_variants(list(samples))
