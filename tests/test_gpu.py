@@ -221,3 +221,24 @@ def test_stage_minibatch_step_never_waits_and_captures(stage):
     rows = [step(mb.clone()) for _ in range(4)]  # warm-up, capture, two replays
     assert all(torch.isfinite(v).all() for row in rows for v in row.values())
     parts.env.close()
+
+
+def test_phase_clock_books_the_collections_gpu_tail_to_the_collection():
+    """The trainer's collect/update split follows the GPU: work queued before the batch-ready
+    mark counts as collection even though the host reached the mark at once."""
+    import time
+
+    from dexhier.objectives.trainer import _PhaseClock
+
+    x = torch.randn(4096, 4096, device="cuda")
+    torch.cuda.synchronize()
+    clock = _PhaseClock(torch.device("cuda"))
+    t0 = clock.start()
+    for _ in range(50):  # "collection": queued, not waited for
+        x = torch.tanh(x @ x)
+    t1 = clock.mark()
+    time.sleep(0.01)  # "update": host-only
+    now = clock.stop()
+    collect_s, update_s = clock.phases(t0, t1, now)
+    assert t1 - t0 < 0.5 * collect_s  # the host got past the collection long before the GPU
+    assert collect_s + update_s == pytest.approx(now - t0, rel=0.2, abs=2e-3)

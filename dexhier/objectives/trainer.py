@@ -208,6 +208,46 @@ def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: i
                      auto_register_policy_transforms=False)  # fmt: skip
 
 
+class _PhaseClock:
+    """Wall time of an iteration split into collection and update, without a host sync.
+
+    The collection hands over its batch before the GPU has finished it (no host sync in the
+    step), so host timestamps would book the collection's GPU tail to the update. On CUDA the
+    split comes from events on the stream instead: collection = its first kernel's queue
+    position to the batch-ready mark, update = from there to the stop. ``stop`` (which waits for
+    the GPU) is called only at log points; the events of the other iterations are never read.
+    """
+
+    def __init__(self, device: torch.device) -> None:
+        self.cuda = device.type == "cuda"
+        self.stream = torch.cuda.current_stream(device) if self.cuda else None
+        self.events = [torch.cuda.Event(enable_timing=True) for _ in range(3)] if self.cuda else None
+
+    def _at(self, i: int) -> float:
+        if self.cuda:
+            self.events[i].record(self.stream)
+        return time.perf_counter()
+
+    def start(self) -> float:
+        return self._at(0)
+
+    def mark(self) -> float:
+        return self._at(1)
+
+    def stop(self) -> float:
+        self._at(2)
+        if self.cuda:
+            self.events[2].synchronize()
+        return time.perf_counter()
+
+    def phases(self, t_collect: float, t_update: float, now: float) -> tuple[float, float]:
+        """(collect_s, update_s): GPU-timeline on CUDA, host wall time elsewhere."""
+        if not self.cuda:
+            return t_update - t_collect, now - t_update
+        e0, e1, e2 = self.events
+        return 1e-3 * e0.elapsed_time(e1), 1e-3 * e1.elapsed_time(e2)
+
+
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
     start, curve = _resume(parts, loop)
@@ -224,18 +264,18 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
         collector = stage_collector(parts, frames_per_batch=loop.frames_per_batch,
                                     total_frames=(seg_end - it) * loop.frames_per_batch,
                                     exploration=loop.exploration)  # fmt: skip
-        t_collect = time.perf_counter()
+        clock = _PhaseClock(parts.env.device)
+        t_collect = clock.start()
         for batch in collector:
-            t_update = time.perf_counter()
+            t_update = clock.mark()
             metrics = {**parts.metrics(batch), **parts.learner.update(batch)}
             it += 1
             bar.update(1)
             if it % loop.log_every == 0 or it == seg_end:
-                if parts.env.device.type == "cuda":
-                    torch.cuda.synchronize(parts.env.device)
-                now = time.perf_counter()
+                now = clock.stop()  # waits for the GPU
+                collect_s, update_s = clock.phases(t_collect, t_update, now)
                 row = {"iteration": it, "frames": it * loop.frames_per_batch, "time_s": now - t_start,
-                       "collect_s": t_update - t_collect, "update_s": now - t_update,
+                       "collect_s": collect_s, "update_s": update_s,
                        "frames_per_s": loop.frames_per_batch / max(now - t_collect, 1e-9)}  # fmt: skip
                 row.update({k: float(v) for k, v in metrics.items()})
                 row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
@@ -251,7 +291,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
             if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
                 stopped = True
                 break
-            t_collect = time.perf_counter()
+            t_collect = clock.start()
         collector.shutdown(close_env=False)
         checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped)
         if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
