@@ -39,6 +39,7 @@ VARIANTS: dict[str, dict] = {
     "ccd_iter_12": {"ccd_iterations": 12},
     "no_multiccd": {"multiccd": False},
     "no_self_collision": {"self_collision": False},
+    "no_multiccd_no_self_collision": {"multiccd": False, "self_collision": False},
     "njmax_128": {"njmax": 128, "nconmax": 28},
     "tol_iter": {"ccd_tolerance": 1e-4, "ccd_iterations": 12},
     "tol_iter_no_multiccd": {"ccd_tolerance": 1e-4, "ccd_iterations": 12, "multiccd": False},
