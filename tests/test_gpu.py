@@ -242,3 +242,26 @@ def test_phase_clock_books_the_collections_gpu_tail_to_the_collection():
     collect_s, update_s = clock.phases(t0, t1, now)
     assert t1 - t0 < 0.5 * collect_s  # the host got past the collection long before the GPU
     assert collect_s + update_s == pytest.approx(now - t0, rel=0.2, abs=2e-3)
+
+
+def test_planner_actor_samples_without_a_sync():
+    """The planner's axis head (SyncFreeCategorical) samples under sync-debug "error";
+    torch.distributions.Categorical's multinomial checks its probabilities on the host."""
+    from tensordict import TensorDict
+
+    from dexhier.modules import PlannerConfig, make_planner_actor
+
+    actor = make_planner_actor(PlannerConfig(inputs="quat_diff", use_skill_feedback=False)).cuda()
+    n = 4096
+    quat = torch.nn.functional.normalize(torch.randn(n, 1, 4, device="cuda"), dim=-1)
+    td = TensorDict({("history", "planner_state", "object_quat"): quat,
+                     "goal_quat": torch.nn.functional.normalize(torch.randn(n, 4, device="cuda"), dim=-1)},
+                    [n], device="cuda")  # fmt: skip
+    actor(td.clone())  # warm-up (lazy inits, cuBLAS handles)
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        out = actor(td.clone())
+    finally:
+        torch.cuda.set_sync_debug_mode("default")
+    assert out["plan", "axis"].shape == (n,) and out["plan", "axis"].dtype == torch.int64

@@ -261,3 +261,29 @@ def test_heuristic_planner_picks_reducing_axis_and_stops():
 def test_from_scratch_baseline_shapes(batch):
     out = make_from_scratch_actor()(synthetic_obs(batch))
     assert out["action"].shape == (batch, 16) and out["action_log_prob"].shape == (batch,)
+
+
+def test_sync_free_categorical_samples_the_categorical_distribution():
+    """The exponential-race sampler draws each class with its probability (5 sigma bounds over
+    200k draws) and keeps Categorical's shapes; the planner's axis head uses it."""
+    from torch import distributions as D
+
+    from dexhier.modules import SyncFreeCategorical
+
+    torch.manual_seed(0)
+    probs = torch.tensor([[0.05, 0.6, 0.0, 0.35], [0.25, 0.25, 0.25, 0.25]])
+    d = SyncFreeCategorical(probs=probs)
+    x = d.sample((100_000,))
+    assert x.shape == (100_000, 2) and x.dtype == torch.int64
+    freq = torch.stack([torch.bincount(x[:, b], minlength=4) for b in range(2)]).double() / 100_000
+    sigma = (probs.double() * (1 - probs.double()) / 100_000).sqrt()
+    assert ((freq - probs).abs() <= 5 * sigma + 1e-12).all(), freq
+    assert not (x[:, 0] == 2).any()  # a zero-probability class is never drawn
+    assert d.sample().shape == (2,)
+    ref = D.Categorical(probs=probs)
+    assert torch.equal(d.log_prob(x[:5]), ref.log_prob(x[:5])) and torch.equal(d.mode, ref.mode)
+    actor = make_planner_actor(PlannerConfig(inputs="quat_diff", use_skill_feedback=False))
+    td = TensorDict({("history", "planner_state", "object_quat"): torch.tensor([[[1.0, 0, 0, 0]]]),
+                     "goal_quat": torch.tensor([[0.0, 1, 0, 0]])}, [1])  # fmt: skip
+    dist = actor.get_dist(td)
+    assert isinstance(dist.dists[("plan", "axis")], SyncFreeCategorical)

@@ -13,6 +13,7 @@ from dexhier.modules.baselines import (
     HeuristicPlanner,
     make_from_scratch_actor,
 )
+from dexhier.modules.categorical import SyncFreeCategorical
 from dexhier.modules.deploy import DeployablePolicy, export_policy
 from dexhier.modules.depth_encoder import (
     DepthEncoder,
@@ -46,7 +47,7 @@ __all__ = [
     "FromScratchConfig", "FromScratchNet", "HeuristicPlanner", "HierarchicalPolicy",
     "IndependentNormal", "LearnedScale", "PlannerConfig", "PlannerFeatures", "PlannerNet",
     "PlannerStateSource", "SequenceEncoder", "StateEstimator", "StudentConfig", "StudentSkill",
-    "TeacherConfig", "TeacherSkillNet", "axis_index_to_vector", "build_mlp", "combine_actions",
+    "SyncFreeCategorical", "TeacherConfig", "TeacherSkillNet", "axis_index_to_vector", "build_mlp", "combine_actions",
     "export_policy", "history_bytes", "keys", "make_depth_embedding_module",
     "make_from_scratch_actor", "make_planner_actor", "make_planner_critic", "make_skill_ppo_actor",
     "make_teacher_critic", "make_teacher_skill", "rotations",

@@ -36,12 +36,12 @@ from tensordict.nn import (
     TensorDictSequential,
     set_composite_lp_aggregate,
 )
-from torch import distributions as D
 from torch import nn
 from torchrl.modules import ProbabilisticActor
 
 from dexhier.modules import keys
 from dexhier.modules.axes import NUM_PLAN_AXES
+from dexhier.modules.categorical import SyncFreeCategorical
 from dexhier.modules.gaussian import IndependentNormal, LearnedScale
 from dexhier.modules.networks import build_mlp
 from dexhier.modules.planner_inputs import (
@@ -88,7 +88,7 @@ def make_planner_actor(config: PlannerConfig | None = None) -> ProbabilisticActo
     set_composite_lp_aggregate(False).set()
     out_keys = [AXIS_PARAMS, *RESIDUAL_PARAMS] if config.use_residual else [AXIS_PARAMS]
     net = TensorDictModule(PlannerNet(config), in_keys=[keys.PLAN_OBS], out_keys=out_keys)
-    distribution_map = {keys.PLAN_AXIS: D.Categorical}
+    distribution_map = {keys.PLAN_AXIS: SyncFreeCategorical}
     if config.use_residual:
         distribution_map[keys.PLAN_RESIDUAL] = IndependentNormal
     return ProbabilisticActor(

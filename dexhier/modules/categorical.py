@@ -1,0 +1,36 @@
+"""A categorical distribution whose sampling never makes the host wait for the GPU."""
+
+from __future__ import annotations
+
+import torch
+from torch import distributions as D
+
+__all__ = ["SyncFreeCategorical"]
+
+
+class SyncFreeCategorical(D.Categorical):
+    """``torch.distributions.Categorical`` with a sampler free of device-to-host reads.
+
+    ``torch.multinomial`` (behind ``Categorical.sample``) first checks on the host that the
+    probabilities are finite and non-negative, which is a device sync on CUDA at every
+    collection step. This samples with the exponential race instead (``argmax(p / E)``,
+    ``E ~ Exp(1)``), which is the same distribution and what ``torch.multinomial`` itself does
+    for one draw after that check. Softmax probabilities need no check; non-finite logits upstream
+    are the PPO loss's and the env's faults to catch, not the sampler's.
+
+    Args:
+        probs / logits: as ``torch.distributions.Categorical`` (batch ``[*B, K]``).
+
+    ``sample(sample_shape)`` returns int64 ``[*sample_shape, *B]``, like ``Categorical``.
+
+    Example:
+        >>> d = SyncFreeCategorical(logits=torch.tensor([[0.0, 10.0, 0.0]]))
+        >>> d.sample((2,)).shape
+        torch.Size([2, 1])
+    """
+
+    def sample(self, sample_shape: torch.Size | tuple[int, ...] = ()) -> torch.Tensor:
+        shape = self._extended_shape(torch.Size(sample_shape))
+        probs = self.probs.expand(*shape, self._num_events)
+        race = torch.empty_like(probs).exponential_()
+        return (probs / race).argmax(-1)
