@@ -219,3 +219,27 @@ def test_running_mean_std_first_batch_sets_then_momentum_blends():
     torch.testing.assert_close((stats.mean, stats.var), (torch.tensor(3.0), torch.tensor(0.75)))
     x = torch.tensor([0.5, -2.0])
     torch.testing.assert_close(stats.denormalize(stats.normalize(x)), x)
+
+
+def test_a_diverged_update_stops_the_run_before_a_checkpoint(tmp_path):
+    """A non-finite loss stops training with a clear error at the next log point and writes no
+    checkpoint after it, so the last one on disk keeps finite weights."""
+    cfg = PPOConfig(lr=1e-3, epochs=1, minibatch_size=32, adaptive_kl=False)
+    parts = _parts(8, 4, cfg)
+    update = parts.learner.update
+    calls = []
+
+    def diverging(batch):
+        calls.append(1)
+        out = update(batch)
+        if len(calls) >= 3:
+            out["loss_objective"] = torch.tensor(float("nan"))
+        return out
+
+    parts.learner.update = diverging
+    loop = LoopConfig(total_frames=8 * 4 * 8, frames_per_batch=8 * 4, checkpoint_every=2, log_every=1,
+                      out_dir=str(tmp_path), progress=False)  # fmt: skip
+    with pytest.raises(FloatingPointError, match=r"diverged at iteration 3: loss_objective not finite.*latest.pt"):
+        train(parts, loop)
+    state = torch.load(tmp_path / "latest.pt", weights_only=False)
+    assert state["iteration"] == 2

@@ -15,8 +15,9 @@ class SyncFreeCategorical(D.Categorical):
     probabilities are finite and non-negative, which is a device sync on CUDA at every
     collection step. This samples with the exponential race instead (``argmax(p / E)``,
     ``E ~ Exp(1)``), which is the same distribution and what ``torch.multinomial`` itself does
-    for one draw after that check. Softmax probabilities need no check; non-finite logits upstream
-    are the PPO loss's and the env's faults to catch, not the sampler's.
+    for one draw after that check. Softmax probabilities need no check; logits that are no
+    longer finite mean a diverged network, which the training loop stops on (its losses turn
+    non-finite; ``dexhier.objectives.trainer`` raises at the next log point).
 
     Args:
         probs / logits: as ``torch.distributions.Categorical`` (batch ``[*B, K]``).

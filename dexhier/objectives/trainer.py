@@ -248,13 +248,30 @@ class _PhaseClock:
         return 1e-3 * e0.elapsed_time(e1), 1e-3 * e1.elapsed_time(e2)
 
 
+def _refuse_divergence(metrics: dict, iteration: int, checkpoint) -> None:
+    """Raise when a loss or the gradient norm is no longer finite (the update diverged).
+
+    Read only where the loop syncs anyway (log points, before a checkpoint), so training
+    stops within ``log_every`` iterations and never writes non-finite weights over a good
+    checkpoint. Other metrics may be NaN legitimately (no episode ended in the batch).
+    """
+    bad = [k for k, v in metrics.items()
+           if (k.startswith("loss") or k == "grad_norm") and not math.isfinite(float(v))]  # fmt: skip
+    if bad:
+        raise FloatingPointError(
+            f"training diverged at iteration {iteration}: {', '.join(sorted(bad))} not finite. The last "
+            f"checkpoint ({checkpoint or 'none yet'}) predates it; lower the learning rate or max_grad_norm "
+            "and run again (resume= continues from that checkpoint)."
+        )
+
+
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
     start, curve = _resume(parts, loop)
     total, it, t_start = loop.iterations, start, time.perf_counter()
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
-    checkpoint, stopped = None, False
+    checkpoint, stopped, metrics = None, False, {}
     while it < total and not stopped:
         # this collector's last iteration: the next checkpoint boundary, or the run's end
         seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total) if loop.exact_resume else total
@@ -278,6 +295,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                        "collect_s": collect_s, "update_s": update_s,
                        "frames_per_s": loop.frames_per_batch / max(now - t_collect, 1e-9)}  # fmt: skip
                 row.update({k: float(v) for k, v in metrics.items()})
+                _refuse_divergence(row, it, checkpoint)
                 row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
                 curve.append(row)
                 bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{row['frames_per_s']:.0f}")
@@ -285,6 +303,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                     logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
             del batch  # free it before the collector writes and clones the next one
             if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
+                _refuse_divergence(metrics, it, checkpoint)  # never write diverged weights
                 checkpoint = _save(parts, loop, it, curve, exact=False)
             if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
                 os._exit(137)  # the test of resume: die like a killed process
@@ -293,6 +312,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                 break
             t_collect = clock.start()
         collector.shutdown(close_env=False)
+        _refuse_divergence(metrics, it, checkpoint)
         checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped)
         if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
             stopped = True
