@@ -42,13 +42,13 @@ from dexhier.modules.skill_teacher import (
 from dexhier.modules.transformer import SequenceEncoder
 
 __all__ = [
-    "NUM_PLAN_AXES", "PLANNER_INPUT_SETS", "PLAN_AXIS_NAMES", "STOP_INDEX",
-    "DeployablePolicy", "DepthEncoder", "DepthEncoderConfig", "EstimatorConfig",
-    "FromScratchConfig", "FromScratchNet", "HeuristicPlanner", "HierarchicalPolicy",
-    "IndependentNormal", "LearnedScale", "PlannerConfig", "PlannerFeatures", "PlannerNet",
-    "PlannerStateSource", "SequenceEncoder", "StateEstimator", "StudentConfig", "StudentSkill",
-    "SyncFreeCategorical", "TeacherConfig", "TeacherSkillNet", "axis_index_to_vector", "build_mlp", "combine_actions",
-    "export_policy", "history_bytes", "keys", "make_depth_embedding_module",
-    "make_from_scratch_actor", "make_planner_actor", "make_planner_critic", "make_skill_ppo_actor",
-    "make_teacher_critic", "make_teacher_skill", "rotations",
+    "NUM_PLAN_AXES", "PLANNER_INPUT_SETS", "PLAN_AXIS_NAMES", "STOP_INDEX", "DeployablePolicy",
+    "DepthEncoder", "DepthEncoderConfig", "EstimatorConfig", "FromScratchConfig", "FromScratchNet",
+    "HeuristicPlanner", "HierarchicalPolicy", "IndependentNormal", "LearnedScale", "PlannerConfig",
+    "PlannerFeatures", "PlannerNet", "PlannerStateSource", "SequenceEncoder", "StateEstimator",
+    "StudentConfig", "StudentSkill", "SyncFreeCategorical", "TeacherConfig", "TeacherSkillNet",
+    "axis_index_to_vector", "build_mlp", "combine_actions", "export_policy", "history_bytes",
+    "keys", "make_depth_embedding_module", "make_from_scratch_actor", "make_planner_actor",
+    "make_planner_critic", "make_skill_ppo_actor", "make_teacher_critic", "make_teacher_skill",
+    "rotations",
 ]  # fmt: skip
