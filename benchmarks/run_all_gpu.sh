@@ -4,8 +4,9 @@
 #   DEXHIER_GIT_REV=<rev> bash benchmarks/run_all_gpu.sh [GROUP...]
 # Groups: tests env depth train profile (default: all five, in that order; each fits one
 # 10-minute device call after the first compile), and `targets`: the issues' target rows
-# only (depth 16,384 x 64 with its fast-math variant, the planner with and without the bf16
-# skill, the teacher, the new GPU tests, the planner's sync audit, env steps/s), most
+# only (depth 16,384 x 64 with its fast-math variant, the planner in float32 and with TF32
+# matmuls, the teacher, the new GPU tests, the planner's sync audit, the env's kernel profile,
+# env steps/s), most
 # important first, for a lease of a few minutes. Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
 # STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
@@ -47,10 +48,11 @@ for g in $groups; do
     targets)
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
-      run train_planner_bf16 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast bf16 --out "$out/planner-bf16"
+      run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
-      run gpu_tests_new python -m pytest -q -m gpu tests -k "stage_minibatch or fast_math or auto_reset or partial_reset_graph"
+      run gpu_tests_new python -m pytest -q -m gpu tests -k "fast_math or phase_clock or planner_actor_samples"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
+      run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
   esac

@@ -68,12 +68,17 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
                    help="graphed PPO minibatch steps on or off (default: the preset's ppo.cuda_graph)")
     p.add_argument("--skill-autocast", choices=["bf16", "fp16"], default=None,
                    help="planner: skill.autocast (the frozen skill in that precision)")
+    p.add_argument("--tf32", action="store_true",
+                   help="float32 matmuls on TF32 tensor cores (torch.set_float32_matmul_precision('high')); "
+                        "an A/B for a future config option, off in the stages today")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
 
 
 def parse_stage_args(p: argparse.ArgumentParser) -> argparse.Namespace:
     args = p.parse_args()
     args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
+    if args.tf32:
+        torch.set_float32_matmul_precision("high")  # process-wide, this benchmark process only
     if args.skill_autocast and "planner" not in (getattr(args, "stages", None) or [getattr(args, "stage", None)]):
         p.error("--skill-autocast applies to the planner stage (the only one with a frozen skill)")
     return args
@@ -115,6 +120,7 @@ def measure(stage: str, args) -> dict:
     timed = result.curve[1:] or result.curve  # logged iterations after the warm-up one
     return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),
             "skill_autocast": cfg.skill.get("autocast") if "skill" in cfg else None,
+            "tf32": torch.get_float32_matmul_precision() != "highest",
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # where an iteration's time goes: collection (policy + env) and the learner's update
