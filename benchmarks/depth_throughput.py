@@ -13,12 +13,12 @@ noise, so every renderer sees the same image (the model's "depth" camera, a targ
 is rewritten to that fixed pose and FOV for MuJoCo's renderers).
 
 Renderers (rows ``renderer``):
-- ``dexhier_surfel``: ``DepthRenderer`` as the env builds it (``--points`` surfels per variant on
-  the render mesh; hand boxes/capsules occlude analytically), with the precise kernels
-  (``fast_math=False``).
+- ``dexhier_surfel``: ``DepthRenderer`` with the env's scene and surfels (``--points`` per
+  variant on the render mesh; hand boxes/capsules occlude analytically) and the precise
+  kernels (``fast_math=False``): the CPU default, and the row every earlier result has.
 - ``dexhier_surfel_fast_math`` (with ``--fast-math``, CUDA): the same with
-  ``DepthRendererConfig(fast_math=True)``, which is what the renderer's default (``None``) uses
-  on CUDA; timed in the same run for the comparison.
+  ``DepthRendererConfig(fast_math=True)``, which is what the env uses on CUDA (the renderer's
+  default ``None``); timed in the same run for the comparison.
 - ``mjwarp_bvh``: ``create_render_context`` + ``refit_bvh`` + ``render``, depth only. Per-world
   variants go through MuJoCo Warp's batched model fields (``put_model`` with batch size V for the
   object geom's fields: world ``w`` reads row ``w % V``). It ray-casts the object's collision

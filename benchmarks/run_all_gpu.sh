@@ -15,7 +15,7 @@ out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
 groups=${*:-tests env depth train profile}
 limit=${STEP_TIMEOUT:-480}
-declare -A rc
+declare -A rc=()
 run() {
   local name=$1; shift
   if [ -n "${STEPS:-}" ] && [[ " $STEPS " != *" $name "* ]]; then return; fi
@@ -57,4 +57,6 @@ for g in $groups; do
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
   esac
 done
+if [ ${#rc[@]} -eq 0 ]; then echo "no step ran: STEPS=\"${STEPS:-}\" names none of the groups' steps ($groups)"; exit 2; fi
 echo "== exit codes"; for k in "${!rc[@]}"; do echo "$k ${rc[$k]}"; done
+

@@ -231,6 +231,7 @@ def test_phase_clock_books_the_collections_gpu_tail_to_the_collection():
     from dexhier.objectives.trainer import _PhaseClock
 
     x = torch.randn(4096, 4096, device="cuda")
+    torch.tanh(x @ x)  # warm-up: cuBLAS set-up and kernel loading stay out of the timed window
     torch.cuda.synchronize()
     clock = _PhaseClock(torch.device("cuda"))
     t0 = clock.start()

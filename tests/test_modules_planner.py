@@ -265,7 +265,8 @@ def test_from_scratch_baseline_shapes(batch):
 
 def test_sync_free_categorical_samples_the_categorical_distribution():
     """The exponential-race sampler draws each class with its probability (5 sigma bounds over
-    200k draws) and keeps Categorical's shapes; the planner's axis head uses it."""
+    100k draws per row) and keeps Categorical's shapes; the planner's axis head uses it, and
+    runs deterministically (the most likely axis) without TorchRL's fallback warning."""
     from torch import distributions as D
 
     from dexhier.modules import SyncFreeCategorical
@@ -287,3 +288,9 @@ def test_sync_free_categorical_samples_the_categorical_distribution():
                      "goal_quat": torch.tensor([[0.0, 1, 0, 0]])}, [1])  # fmt: skip
     dist = actor.get_dist(td)
     assert isinstance(dist.dists[("plan", "axis")], SyncFreeCategorical)
+    import warnings
+
+    with warnings.catch_warnings(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        warnings.simplefilter("error")
+        out = actor(td.clone())
+    assert out["plan", "axis"].item() == dist.dists[("plan", "axis")].logits.argmax(-1).item()

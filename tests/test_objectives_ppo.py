@@ -221,9 +221,12 @@ def test_running_mean_std_first_batch_sets_then_momentum_blends():
     torch.testing.assert_close(stats.denormalize(stats.normalize(x)), x)
 
 
-def test_a_diverged_update_stops_the_run_before_a_checkpoint(tmp_path):
-    """A non-finite loss stops training with a clear error at the next log point and writes no
-    checkpoint after it, so the last one on disk keeps finite weights."""
+@pytest.mark.parametrize("log_every, exact, stop_at", [(1, True, 3), (8, False, 4)])
+def test_a_diverged_update_stops_the_run_before_a_checkpoint(tmp_path, log_every, exact, stop_at):
+    """A non-finite loss (from iteration 3 on) stops training with a clear error, at the next
+    log point (every iteration) or before the next checkpoint (iteration 4, with logs every 8),
+    and no checkpoint is written after it: the one on disk keeps finite weights. The diverged
+    row is logged first."""
     cfg = PPOConfig(lr=1e-3, epochs=1, minibatch_size=32, adaptive_kl=False)
     parts = _parts(8, 4, cfg)
     update = parts.learner.update
@@ -237,9 +240,17 @@ def test_a_diverged_update_stops_the_run_before_a_checkpoint(tmp_path):
         return out
 
     parts.learner.update = diverging
-    loop = LoopConfig(total_frames=8 * 4 * 8, frames_per_batch=8 * 4, checkpoint_every=2, log_every=1,
-                      out_dir=str(tmp_path), progress=False)  # fmt: skip
-    with pytest.raises(FloatingPointError, match=r"diverged at iteration 3: loss_objective not finite.*latest.pt"):
-        train(parts, loop)
-    state = torch.load(tmp_path / "latest.pt", weights_only=False)
-    assert state["iteration"] == 2
+    loop = LoopConfig(total_frames=8 * 4 * 8, frames_per_batch=8 * 4, checkpoint_every=2, log_every=log_every,
+                      out_dir=str(tmp_path), progress=False, exact_resume=exact)  # fmt: skip
+    logged = []
+
+    class Logger:
+        def log_metrics(self, row, step):
+            logged.append(row)
+
+    with pytest.raises(FloatingPointError, match=rf"diverged at iteration {stop_at}: loss_objective not finite.*latest.pt"):
+        train(parts, loop, logger=Logger())
+    if log_every == 1:
+        assert logged[-1]["iteration"] == 3 and "loss_objective" not in logged[-1]  # NaN: logged as missing
+    assert torch.load(tmp_path / "latest.pt", weights_only=False)["iteration"] == 2
+    assert len(calls) == stop_at

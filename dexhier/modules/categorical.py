@@ -17,7 +17,9 @@ class SyncFreeCategorical(D.Categorical):
     ``E ~ Exp(1)``), which is the same distribution and what ``torch.multinomial`` itself does
     for one draw after that check. Softmax probabilities need no check; logits that are no
     longer finite mean a diverged network, which the training loop stops on (its losses turn
-    non-finite; ``dexhier.objectives.trainer`` raises at the next log point).
+    non-finite; ``dexhier.objectives.trainer`` raises at the next log point). Construction and
+    ``log_prob`` are sync-free too only without argument validation, which TorchRL turns off
+    process-wide when imported (``torch.distributions.Distribution.set_default_validate_args``).
 
     Args:
         probs / logits: as ``torch.distributions.Categorical`` (batch ``[*B, K]``).
@@ -30,6 +32,13 @@ class SyncFreeCategorical(D.Categorical):
         torch.Size([2, 1])
     """
 
+    @property
+    def deterministic_sample(self) -> torch.Tensor:
+        # TorchRL's DETERMINISTIC exploration looks this up on subclasses (it knows only the
+        # exact Categorical class): the most likely class.
+        return self.mode
+
+    @torch.no_grad()
     def sample(self, sample_shape: torch.Size | tuple[int, ...] = ()) -> torch.Tensor:
         shape = self._extended_shape(torch.Size(sample_shape))
         probs = self.probs.expand(*shape, self._num_events)

@@ -179,10 +179,10 @@ def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict]
     return checkpoint
 
 
-def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict]]:
+def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path | None]:
     path = resolve_resume(loop.resume, loop.out_dir)
     if path is None:
-        return 0, []
+        return 0, [], None
     state = load_checkpoint(path, map_location=parts.env.device)
     parts.learner.load_state_dict(state["learner"])
     for name, module in parts.modules.items():
@@ -191,7 +191,7 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict]]:
         warnings.warn(f"{path} was written mid-segment (wall-clock stop): the resumed run restarts the env there "
                       "and will not match an uninterrupted run bit for bit", stacklevel=2)
     print(f"[dexhier] resumed from {path} at iteration {state['iteration']}")
-    return int(state["iteration"]), list(state.get("curve", []))
+    return int(state["iteration"]), list(state.get("curve", [])), Path(path)
 
 
 def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: int,
@@ -265,58 +265,71 @@ def _refuse_divergence(metrics: dict, iteration: int, checkpoint) -> None:
         )
 
 
+def _log_row(it: int, frames_per_batch: int, times: dict[str, float], metrics: dict) -> dict:
+    """One curve row; NaN metrics (e.g. no episode ended in the batch) become None."""
+    row = {"iteration": it, "frames": it * frames_per_batch, **times}
+    row.update({k: float(v) for k, v in metrics.items()})
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+
+
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
-    start, curve = _resume(parts, loop)
+    start, curve, checkpoint = _resume(parts, loop)
     total, it, t_start = loop.iterations, start, time.perf_counter()
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
-    checkpoint, stopped, metrics = None, False, {}
-    while it < total and not stopped:
-        # this collector's last iteration: the next checkpoint boundary, or the run's end
-        seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total) if loop.exact_resume else total
-        seed = segment_seed(loop.seed, it)
-        torch.manual_seed(seed)
-        parts.env.set_seed(seed)
-        collector = stage_collector(parts, frames_per_batch=loop.frames_per_batch,
-                                    total_frames=(seg_end - it) * loop.frames_per_batch,
-                                    exploration=loop.exploration)  # fmt: skip
-        clock = _PhaseClock(parts.env.device)
-        t_collect = clock.start()
-        for batch in collector:
-            t_update = clock.mark()
-            metrics = {**parts.metrics(batch), **parts.learner.update(batch)}
-            it += 1
-            bar.update(1)
-            if it % loop.log_every == 0 or it == seg_end:
-                now = clock.stop()  # waits for the GPU
-                collect_s, update_s = clock.phases(t_collect, t_update, now)
-                row = {"iteration": it, "frames": it * loop.frames_per_batch, "time_s": now - t_start,
-                       "collect_s": collect_s, "update_s": update_s,
-                       "frames_per_s": loop.frames_per_batch / max(now - t_collect, 1e-9)}  # fmt: skip
-                row.update({k: float(v) for k, v in metrics.items()})
-                _refuse_divergence(row, it, checkpoint)
-                row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-                curve.append(row)
-                bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{row['frames_per_s']:.0f}")
-                if logger is not None:
-                    logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
-            del batch  # free it before the collector writes and clones the next one
-            if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
-                _refuse_divergence(metrics, it, checkpoint)  # never write diverged weights
-                checkpoint = _save(parts, loop, it, curve, exact=False)
-            if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
-                os._exit(137)  # the test of resume: die like a killed process
-            if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
+    stopped, metrics = False, {}
+    try:
+        while it < total and not stopped:
+            # this collector's last iteration: the next checkpoint boundary, or the run's end
+            seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total) if loop.exact_resume else total
+            seed = segment_seed(loop.seed, it)
+            torch.manual_seed(seed)
+            parts.env.set_seed(seed)
+            collector = stage_collector(parts, frames_per_batch=loop.frames_per_batch,
+                                        total_frames=(seg_end - it) * loop.frames_per_batch,
+                                        exploration=loop.exploration)  # fmt: skip
+            clock = _PhaseClock(parts.env.device)
+            # frames/s over the iterations since the last log point (the GPU was idle at its start)
+            t_collect = t_window = clock.start()
+            it_window = it
+            try:
+                for batch in collector:
+                    t_update = clock.mark()
+                    metrics = {**parts.metrics(batch), **parts.learner.update(batch)}
+                    it += 1
+                    bar.update(1)
+                    if it % loop.log_every == 0 or it == seg_end:
+                        now = clock.stop()  # waits for the GPU
+                        collect_s, update_s = clock.phases(t_collect, t_update, now)
+                        fps = (it - it_window) * loop.frames_per_batch / max(now - t_window, 1e-9)
+                        row = _log_row(it, loop.frames_per_batch, {"time_s": now - t_start, "collect_s": collect_s,
+                                       "update_s": update_s, "frames_per_s": fps}, metrics)  # fmt: skip
+                        curve.append(row)
+                        bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{fps:.0f}")
+                        if logger is not None:
+                            logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
+                        _refuse_divergence(metrics, it, checkpoint)  # after logging the diverged row
+                        t_window, it_window = None, it
+                    del batch  # free it before the collector writes and clones the next one
+                    if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
+                        _refuse_divergence(metrics, it, checkpoint)  # never write diverged weights
+                        checkpoint = _save(parts, loop, it, curve, exact=False)
+                    if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
+                        os._exit(137)  # the test of resume: die like a killed process
+                    if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
+                        stopped = True
+                        break
+                    t_collect = clock.start()
+                    t_window = t_collect if t_window is None else t_window
+            finally:
+                collector.shutdown(close_env=False)
+            _refuse_divergence(metrics, it, checkpoint)
+            checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped)
+            if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
                 stopped = True
-                break
-            t_collect = clock.start()
-        collector.shutdown(close_env=False)
-        _refuse_divergence(metrics, it, checkpoint)
-        checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped)
-        if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
-            stopped = True
-    bar.close()
+    finally:
+        bar.close()
     if stopped:
         print(f"[dexhier] wall-clock budget of {loop.max_minutes} min spent at iteration {it}/{total}; "
               f"checkpoint {checkpoint}")

@@ -94,6 +94,13 @@ def _axis_angle_to_matrix(v: torch.Tensor) -> torch.Tensor:
     return eye + s * kmat + (1.0 - c) * (kmat @ kmat)
 
 
+def _same_device(a: torch.device, b: torch.device) -> bool:
+    def index(d: torch.device) -> int | None:  # "cuda" without an index is the current device
+        return torch.cuda.current_device() if d.type == "cuda" and d.index is None else d.index
+
+    return a.type == b.type and index(a) == index(b)
+
+
 class PinholeCamera:
     """Per-world camera state: pose, intrinsics, resampled per episode.
 
@@ -130,7 +137,7 @@ class PinholeCamera:
         self.device = torch.device(device)
         if generator is None:
             generator = torch.Generator(device=self.device).manual_seed(0)
-        elif generator.device.type != self.device.type:
+        elif not _same_device(generator.device, self.device):
             raise ValueError(
                 f"the camera generator is on {generator.device} but the camera on {self.device}: "
                 f"pass torch.Generator(device={str(self.device)!r}).manual_seed(...)"
