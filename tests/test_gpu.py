@@ -228,12 +228,12 @@ def test_phase_clock_books_the_collections_gpu_tail_to_the_collection():
     mark counts as collection even though the host reached the mark at once."""
     import time
 
-    from dexhier.objectives.trainer import _PhaseClock
+    from dexhier.objectives.phase_clock import PhaseClock
 
     x = torch.randn(4096, 4096, device="cuda")
     torch.tanh(x @ x)  # warm-up: cuBLAS set-up and kernel loading stay out of the timed window
     torch.cuda.synchronize()
-    clock = _PhaseClock(torch.device("cuda"))
+    clock = PhaseClock(torch.device("cuda"))
     t0 = clock.start()
     for _ in range(50):  # "collection": queued, not waited for
         x = torch.tanh(x @ x)

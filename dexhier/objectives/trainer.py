@@ -46,6 +46,7 @@ from dexhier.objectives.checkpoint import (
     save_checkpoint,
 )
 from dexhier.objectives.episode_metrics import batch_metrics
+from dexhier.objectives.phase_clock import PhaseClock
 
 EXPLORATION = {"random": ExplorationType.RANDOM, "deterministic": ExplorationType.DETERMINISTIC}
 
@@ -208,46 +209,6 @@ def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: i
                      auto_register_policy_transforms=False)  # fmt: skip
 
 
-class _PhaseClock:
-    """Wall time of an iteration split into collection and update, without a host sync.
-
-    The collection hands over its batch before the GPU has finished it (no host sync in the
-    step), so host timestamps would book the collection's GPU tail to the update. On CUDA the
-    split comes from events on the stream instead: collection = its first kernel's queue
-    position to the batch-ready mark, update = from there to the stop. ``stop`` (which waits for
-    the GPU) is called only at log points; the events of the other iterations are never read.
-    """
-
-    def __init__(self, device: torch.device) -> None:
-        self.cuda = device.type == "cuda"
-        self.stream = torch.cuda.current_stream(device) if self.cuda else None
-        self.events = [torch.cuda.Event(enable_timing=True) for _ in range(3)] if self.cuda else None
-
-    def _at(self, i: int) -> float:
-        if self.cuda:
-            self.events[i].record(self.stream)
-        return time.perf_counter()
-
-    def start(self) -> float:
-        return self._at(0)
-
-    def mark(self) -> float:
-        return self._at(1)
-
-    def stop(self) -> float:
-        self._at(2)
-        if self.cuda:
-            self.events[2].synchronize()
-        return time.perf_counter()
-
-    def phases(self, t_collect: float, t_update: float, now: float) -> tuple[float, float]:
-        """(collect_s, update_s): GPU-timeline on CUDA, host wall time elsewhere."""
-        if not self.cuda:
-            return t_update - t_collect, now - t_update
-        e0, e1, e2 = self.events
-        return 1e-3 * e0.elapsed_time(e1), 1e-3 * e1.elapsed_time(e2)
-
-
 def _refuse_divergence(metrics: dict, iteration: int, checkpoint) -> None:
     """Raise when a loss or the gradient norm is no longer finite (the update diverged).
 
@@ -289,7 +250,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
             collector = stage_collector(parts, frames_per_batch=loop.frames_per_batch,
                                         total_frames=(seg_end - it) * loop.frames_per_batch,
                                         exploration=loop.exploration)  # fmt: skip
-            clock = _PhaseClock(parts.env.device)
+            clock = PhaseClock(parts.env.device)
             # frames/s over the iterations since the last log point (the GPU was idle at its start)
             t_collect = t_window = clock.start()
             it_window = it
