@@ -18,7 +18,9 @@ def _run(script: str, *args: str) -> None:
 def test_train_throughput_and_update_profile_write_results(tmp_path):
     _run("train_throughput.py", "--iterations", "1", "--env-steps", "2", "--stages", "teacher", "--out", str(tmp_path))
     (result,) = tmp_path.glob("train_throughput-*.json")
-    row = json.loads(result.read_text())["rows"][0]
+    doc = json.loads(result.read_text())
+    row = doc["rows"][0]
+    assert doc["float32_matmul_precision"] == "highest" and row["tf32"] is False
     assert row["stage"] == "teacher" and row["train_frames_per_s"] > 0 and row["env_frames_per_s"] > 0
     assert row["collect_s"] > 0 and row["update_s"] > 0
     _run("profile_update.py", "--stage", "planner", "--depth", "--out", str(tmp_path))
