@@ -40,6 +40,7 @@ VARIANTS: dict[str, dict] = {
     "no_multiccd": {"multiccd": False},
     "no_self_collision": {"self_collision": False},
     "no_multiccd_no_self_collision": {"multiccd": False, "self_collision": False},
+    "hull_32": {"hull_vertices": 32},  # coarser object hulls: cheaper GJK/EPA and face clipping
     "njmax_128": {"njmax": 128, "nconmax": 28},
     "tol_iter": {"ccd_tolerance": 1e-4, "ccd_iterations": 12},
     "tol_iter_no_multiccd": {"ccd_tolerance": 1e-4, "ccd_iterations": 12, "multiccd": False},
@@ -95,6 +96,7 @@ def main() -> None:
             "njmax": env.config.njmax,
             "multiccd": scene.multiccd,
             "self_collision": scene.hand.self_collision,
+            "hull_vertices": scene.hull_vertices,
             "env_control_steps_per_s": args.worlds / t_env,
             "raw_control_steps_per_s": args.worlds / t_raw,
             "contacts_per_world": contacts,

@@ -76,3 +76,17 @@ def test_scene_config_errors():
         SceneConfig(objects=())
     with pytest.raises(ValueError, match="cone"):
         SceneConfig(cone="round")
+    with pytest.raises(ValueError, match=r"hull_vertices must be in \[4, 64\]"):
+        SceneConfig(hull_vertices=65)
+
+
+def test_coarser_hulls_reach_the_model():
+    """SceneConfig.hull_vertices bounds every variant's collision mesh in the compiled model,
+    and even a 16-vertex hull keeps the bounding radius within 5 %."""
+    objects = ("tennis_ball", "cylinder_tall")
+    full, coarse = (build_scene(SceneConfig(objects=objects, hull_vertices=n)) for n in (64, 16))
+    for scene, cap in ((full, 64), (coarse, 16)):
+        m = scene.mjm
+        counts = [m.mesh_vertnum[i] for i in range(m.nmesh)]
+        assert max(counts) <= cap and (cap == 64 or max(counts) == cap), counts
+    np.testing.assert_allclose(coarse.variant_rows["geom_rbound"], full.variant_rows["geom_rbound"], rtol=0.05)

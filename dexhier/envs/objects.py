@@ -198,8 +198,9 @@ HELDOUT_OBJECTS = ("soft_cube", "tiny_cube", "lemon", "ball_with_holes", "squish
 ALL_OBJECTS = tuple(_RECIPES)
 
 
-def make_object(name: str) -> ObjectAsset:
-    """Builds the named object at its nominal size (see ``ALL_OBJECTS``)."""
+def make_object(name: str, *, max_hull_vertices: int = MAX_HULL_VERTICES) -> ObjectAsset:
+    """Builds the named object at its nominal size (see ``ALL_OBJECTS``), its collision hull
+    reduced to at most ``max_hull_vertices`` vertices."""
     if name not in _RECIPES:
         raise KeyError(f"unknown object {name!r}; choose one of {', '.join(ALL_OBJECTS)}")
     recipe = _RECIPES[name]
@@ -211,7 +212,7 @@ def make_object(name: str) -> ObjectAsset:
     return ObjectAsset(
         name=name,
         mesh=mesh,
-        hull_vertices=convex_hull_vertices(mesh),
+        hull_vertices=convex_hull_vertices(mesh, max_hull_vertices),
         nominal_size=recipe.nominal_size,
         scales=recipe.scales,
         soft=recipe.soft,

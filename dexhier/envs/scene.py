@@ -24,7 +24,13 @@ import numpy as np
 import trimesh
 
 from dexhier.envs.allegro import HandConfig, add_allegro_hand, fingertip_site_names
-from dexhier.envs.objects import ALL_OBJECTS, TRAIN_OBJECTS, ObjectAsset, make_object
+from dexhier.envs.objects import (
+    ALL_OBJECTS,
+    MAX_HULL_VERTICES,
+    TRAIN_OBJECTS,
+    ObjectAsset,
+    make_object,
+)
 
 OBJECT_BODY = "object"
 OBJECT_GEOM = "object"
@@ -56,6 +62,9 @@ class SceneConfig:
         ccd_tolerance: convergence tolerance (m) of that search; None keeps MuJoCo's 1e-6.
         multiccd: several contact points per flat convex contact (MuJoCo's multi-CCD, on by
             default); off gives one point per geom pair, a cheaper narrow phase.
+        hull_vertices: the most vertices of each object's convex collision hull (4..64). Fewer
+            make MuJoCo Warp's hand-object GJK/EPA and face clipping cheaper and the
+            collision shape coarser; the shipped grasps were made with 64.
         box_box_primitive: MuJoCo Warp only: collide box pairs (finger links with each other
             and the palm) with its analytic box-box routine (on by default here) instead of
             GJK/EPA, MuJoCo Warp's own default. Same contacts, ~9 % more env steps/s at
@@ -76,6 +85,7 @@ class SceneConfig:
     ccd_iterations: int | None = None
     ccd_tolerance: float | None = None
     multiccd: bool = True
+    hull_vertices: int = MAX_HULL_VERTICES
     box_box_primitive: bool = True
 
     def __post_init__(self) -> None:
@@ -94,6 +104,9 @@ class SceneConfig:
             raise ValueError(f"SceneConfig.ccd_iterations must be >= 1 or None, got {self.ccd_iterations}")
         if self.ccd_tolerance is not None and not 0 < self.ccd_tolerance < 1e-2:
             raise ValueError(f"SceneConfig.ccd_tolerance must be in (0, 0.01) m or None, got {self.ccd_tolerance}")
+        if not 4 <= self.hull_vertices <= MAX_HULL_VERTICES:
+            raise ValueError(f"SceneConfig.hull_vertices must be in [4, {MAX_HULL_VERTICES}] (a hull needs 4; "
+                             f"the issue's budget is {MAX_HULL_VERTICES}), got {self.hull_vertices}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SceneConfig.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
 
@@ -221,7 +234,7 @@ def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]
 def build_scene(cfg: SceneConfig | None = None) -> Scene:
     """Builds the scene for ``cfg`` (one compile per variant to read its model rows)."""
     cfg = cfg or SceneConfig()
-    assets = {name: make_object(name) for name in cfg.objects}
+    assets = {name: make_object(name, max_hull_vertices=cfg.hull_vertices) for name in cfg.objects}
     variants = _variants(cfg, assets)
     meshes = {}
     for v in variants:
