@@ -72,7 +72,9 @@ def test_main_writes_rows(tmp_path, monkeypatch):
     B.main()
     (path,) = tmp_path.glob("depth_throughput-cpu-*.json")
     doc = json.loads(path.read_text())
-    assert set(doc) == {"benchmark", "device", "git", "date", "rows"} and doc["benchmark"] == "depth_throughput"
+    # DESIGN.md's keys, and the process's float32 matmul precision beside them
+    assert set(doc) == {"benchmark", "device", "git", "date", "rows", "float32_matmul_precision"}
+    assert doc["benchmark"] == "depth_throughput"
     rows = {r["renderer"]: r for r in doc["rows"]}
     assert set(rows) == {"dexhier_surfel", "mjwarp_bvh"}
     for r in rows.values():
