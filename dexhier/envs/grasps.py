@@ -187,7 +187,8 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
                                                 "kept": n_kept, "of": total, "device": device,
                                                 "multiccd": scene_cfg.multiccd,
                                                 "box_box_primitive": scene_cfg.box_box_primitive,
-                                                "self_collision": scene_cfg.hand.self_collision}}
+                                                "self_collision": scene_cfg.hand.self_collision,
+                                                "hull_vertices": scene_cfg.hull_vertices}}
     return GraspCache(grasps, {k: cache.scales[k] for k in grasps}, settings)
 
 
@@ -206,9 +207,12 @@ def main(argv: list[str] | None = None) -> None:
                    help="with --validate: check only the first N grasps of each variant (a quick hold rate)")
     p.add_argument("--no-multiccd", action="store_true", help="physics with SceneConfig(multiccd=False)")
     p.add_argument("--no-self-collision", action="store_true", help="physics with HandConfig(self_collision=False)")
+    p.add_argument("--hull-vertices", type=int, default=SceneConfig.hull_vertices,
+                   help="object collision-hull budget, SceneConfig(hull_vertices=...)")
     args = p.parse_args(argv)
     scene_cfg = SceneConfig(objects=tuple(args.objects), multiccd=not args.no_multiccd,
-                            hand=HandConfig(self_collision=not args.no_self_collision))
+                            hand=HandConfig(self_collision=not args.no_self_collision),
+                            hull_vertices=args.hull_vertices)
     if args.validate:
         env_defaults = InHandConfig()  # the env's own drop checks
         cache = GraspCache.load(args.validate)
