@@ -93,8 +93,10 @@ def test_validate_cli_samples_and_takes_the_physics_switches(tmp_path, capsys):
 
     out = tmp_path / "checked.npz"
     main(["--validate", str(DEFAULT_CACHE), "--objects", "tennis_ball", "--sample", "2", "--hold-steps", "3",
-          "--device", "cpu", "--num-worlds", "8", "--no-multiccd", "--no-self-collision", "--out", str(out)])
+          "--device", "cpu", "--num-worlds", "8", "--no-multiccd", "--no-self-collision", "--hull-vertices", "32",
+          "--out", str(out)])
     checked = GraspCache.load(out)
     v = checked.settings["validated"]
     assert v["of"] == 6 and v["multiccd"] is False and v["self_collision"] is False  # 2 grasps x 3 scales
+    assert v["hull_vertices"] == 32
     assert "kept" in capsys.readouterr().out
