@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import print_table, write_result  # noqa: E402
+from stages.hierarchy import AUTOCAST_DTYPES  # noqa: E402
 from stages.planner import build_planner_stage  # noqa: E402
 from stages.runner import loop_config, quiet_warp  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
@@ -66,7 +67,7 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
     p.add_argument("--ppo-cuda-graph", action=argparse.BooleanOptionalAction, default=None,
                    help="graphed PPO minibatch steps on or off (default: the preset's ppo.cuda_graph)")
-    p.add_argument("--skill-autocast", choices=["bf16", "fp16"], default=None,
+    p.add_argument("--skill-autocast", choices=sorted(AUTOCAST_DTYPES), default=None,
                    help="planner: skill.autocast (the frozen skill in that precision)")
     p.add_argument("--tf32", action="store_true",
                    help="float32 matmuls on TF32 tensor cores (torch.set_float32_matmul_precision('high')); "

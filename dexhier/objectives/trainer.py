@@ -172,8 +172,12 @@ def write_curve(curve: list[dict], out_dir: str | Path) -> None:
         (out_dir / "curve.csv").write_text("\n".join(lines) + "\n")
 
 
-def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict], *, exact: bool) -> Path:
-    """Checkpoint at ``iteration`` and the curve files; returns the checkpoint's path."""
+def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict], *, exact: bool,
+          metrics: dict, last: Path | None) -> Path:
+    """Checkpoint at ``iteration`` and the curve files; returns the checkpoint's path. Refuses
+    (:func:`_refuse_divergence`) when the iteration's ``metrics`` show a diverged update, so
+    ``last`` (the previous checkpoint) stays the newest."""
+    _refuse_divergence(metrics, iteration, last)
     checkpoint = save_checkpoint(_state(parts, loop, iteration, curve, exact=exact), loop.out_dir,
                                  iteration=iteration, keep_every=loop.keep_checkpoints)  # fmt: skip
     write_curve(curve, loop.out_dir)
@@ -274,8 +278,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                         t_window, it_window = None, it
                     del batch  # free it before the collector writes and clones the next one
                     if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
-                        _refuse_divergence(metrics, it, checkpoint)  # never write diverged weights
-                        checkpoint = _save(parts, loop, it, curve, exact=False)
+                        checkpoint = _save(parts, loop, it, curve, exact=False, metrics=metrics, last=checkpoint)
                     if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
                         os._exit(137)  # the test of resume: die like a killed process
                     if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
@@ -285,8 +288,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                     t_window = t_collect if t_window is None else t_window
             finally:
                 collector.shutdown(close_env=False)
-            _refuse_divergence(metrics, it, checkpoint)
-            checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped)
+            checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped, metrics=metrics,
+                               last=checkpoint)  # fmt: skip
             if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
                 stopped = True
     finally:

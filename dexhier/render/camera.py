@@ -94,11 +94,13 @@ def _axis_angle_to_matrix(v: torch.Tensor) -> torch.Tensor:
     return eye + s * kmat + (1.0 - c) * (kmat @ kmat)
 
 
-def _same_device(a: torch.device, b: torch.device) -> bool:
-    def index(d: torch.device) -> int | None:  # "cuda" without an index is the current device
-        return torch.cuda.current_device() if d.type == "cuda" and d.index is None else d.index
-
-    return a.type == b.type and index(a) == index(b)
+def resolve_device(device: str | torch.device) -> torch.device:
+    """``torch.device(device)``, with a bare "cuda" resolved to the current CUDA device, so two
+    devices compare equal when tensors on them live on the same card."""
+    device = torch.device(device)
+    if device.type == "cuda" and device.index is None:
+        return torch.device("cuda", torch.cuda.current_device())
+    return device
 
 
 class PinholeCamera:
@@ -134,10 +136,10 @@ class PinholeCamera:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         self.config = config
         self.num_worlds = num_worlds
-        self.device = torch.device(device)
+        self.device = resolve_device(device)
         if generator is None:
             generator = torch.Generator(device=self.device).manual_seed(0)
-        elif not _same_device(generator.device, self.device):
+        elif resolve_device(generator.device) != self.device:
             raise ValueError(
                 f"the camera generator is on {generator.device} but the camera on {self.device}: "
                 f"pass torch.Generator(device={str(self.device)!r}).manual_seed(...)"

@@ -14,7 +14,7 @@ import torch
 import warp as wp
 
 from dexhier.render import kernels as K
-from dexhier.render.camera import CameraConfig, PinholeCamera
+from dexhier.render.camera import CameraConfig, PinholeCamera, resolve_device
 from dexhier.render.occluders import OccluderSet, occluders_from_mujoco
 from dexhier.render.sampling import MAX_SPLAT_SCALE, SurfaceSamples, pack_variants
 from dexhier.render.wparrays import as_warp, warp_device
@@ -109,9 +109,7 @@ class DepthRenderer:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
         self.config = config = config or DepthRendererConfig()
         self.num_worlds = n = num_worlds
-        self.device = torch.device(device)
-        if self.device.type == "cuda" and self.device.index is None:
-            self.device = torch.device("cuda", torch.cuda.current_device())
+        self.device = resolve_device(device)
         self.wp_device = warp_device(self.device)
         if config.fast_math and self.device.type != "cuda":
             raise ValueError(f"DepthRendererConfig.fast_math=True is a CUDA compile option; on {self.device} it "
