@@ -24,6 +24,25 @@ from common import card_slug, write_profile  # noqa: E402
 from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
 
 
+def convex_kernel_labels() -> dict[str, str]:
+    """Names MuJoCo Warp's narrow-phase kernels by geom pair, e.g. ``{"ccd_kernel_..._78c34f5e": "BOX-MESH"}``.
+
+    Its convex kernels are built per pair type and profile under hashed names only; the
+    builder's cache (private, read after the run) holds each kernel with its geom types.
+    """
+    try:
+        from mujoco_warp._src.types import GeomType
+        from mujoco_warp._src.warp_util import _KERNEL_CACHE
+    except ImportError as e:  # a MuJoCo Warp without this cache: the table keeps hashed names
+        print(f"warning: no convex kernel labels ({e})", file=sys.stderr)
+        return {}
+    labels = {}
+    for key, kernel in _KERNEL_CACHE.items():
+        if key[-1] in ("ccd_kernel_builder", "ccd_hfield_kernel_builder"):
+            labels[kernel.get_mangled_name()] = f"{GeomType(key[0]).name}-{GeomType(key[1]).name}"
+    return labels
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
@@ -54,7 +73,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     prof.export_chrome_trace(str(out / f"profile_env-{slug}-trace.json"))
     path = write_profile(prof, out / f"profile_env-{slug}.json", benchmark="profile_env", device=args.device,
-                         rows=args.rows, num_worlds=args.worlds, steps=args.steps)
+                         rows=args.rows, num_worlds=args.worlds, steps=args.steps,
+                         convex_kernels=convex_kernel_labels())
     print(f"wrote {path}")
 
 

@@ -10,6 +10,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from env_throughput import SimSnapshot, bench_physics_share, raw_sim_like  # noqa: E402
+from profile_env import convex_kernel_labels  # noqa: E402
 
 from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
 from dexhier.envs.sim import BATCHED_MODEL_FIELDS  # noqa: E402
@@ -47,3 +48,12 @@ def test_raw_baseline_simulates_the_envs_randomized_model():
     assert not torch.equal(env.sim.model.geom_friction, env.sim.nominal["geom_friction"])
     for name in BATCHED_MODEL_FIELDS:
         torch.testing.assert_close(getattr(raw.model, name), getattr(env.sim.model, name), rtol=0, atol=0)
+
+
+def test_profile_names_the_convex_kernels_by_geom_pair():
+    env = _env()
+    env.sim.physics_step()  # builds the narrow-phase kernels of this scene
+    labels = convex_kernel_labels()
+    # hand boxes and fingertip capsules against the object's hull go through GJK/EPA
+    assert {"BOX-MESH", "CAPSULE-MESH"} <= set(labels.values())
+    assert all(name.startswith("ccd_kernel_builder__locals__ccd_kernel_") for name in labels)
