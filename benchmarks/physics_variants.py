@@ -14,6 +14,7 @@ buys speed by dropping grasps shows it in the same row. Writes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -21,6 +22,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
+from candidate_order import grouped_candidates  # noqa: E402
 from common import print_table, write_result  # noqa: E402
 from env_throughput import bench_env, bench_raw  # noqa: E402
 
@@ -30,8 +32,11 @@ from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache  # noqa: E402
 from dexhier.envs.grasps import validate_grasps  # noqa: E402
 
 # name -> SceneConfig overrides ("self_collision" goes to the hand; "nconmax" / "njmax", the
-# per-world contact and constraint capacity, to the env).
+# per-world contact and constraint capacity, to the env; "grouped_candidates" runs the variant
+# under candidate_order.grouped_candidates, the same physics with the narrow phase's
+# candidates sorted by pair type).
 ENV_KEYS = ("nconmax", "njmax")
+RUN_KEYS = ("grouped_candidates",)
 VARIANTS: dict[str, dict] = {
     "default": {},
     "box_box_convex": {"box_box_primitive": False},  # MuJoCo Warp's own default
@@ -41,6 +46,7 @@ VARIANTS: dict[str, dict] = {
     "no_self_collision": {"self_collision": False},
     "no_multiccd_no_self_collision": {"multiccd": False, "self_collision": False},
     "hull_32": {"hull_vertices": 32},  # coarser object hulls: cheaper GJK/EPA and face clipping
+    "grouped_candidates": {"grouped_candidates": True},
     "njmax_128": {"njmax": 128, "nconmax": 28},
     "tol_iter": {"ccd_tolerance": 1e-4, "ccd_iterations": 12},
     "tol_iter_no_multiccd": {"ccd_tolerance": 1e-4, "ccd_iterations": 12, "multiccd": False},
@@ -48,7 +54,7 @@ VARIANTS: dict[str, dict] = {
 
 
 def scene_for(overrides: dict) -> SceneConfig:
-    o = {k: v for k, v in overrides.items() if k not in ENV_KEYS}
+    o = {k: v for k, v in overrides.items() if k not in ENV_KEYS + RUN_KEYS}
     hand = HandConfig(self_collision=o.pop("self_collision", True))
     return replace(SceneConfig(), hand=hand, **o)
 
@@ -79,34 +85,8 @@ def main() -> None:
     sample = args.hold_sample or (400 if cuda else 4)
     rows = []
     for name in args.variants:
-        scene = scene_for(VARIANTS[name])
-        sizes = {k: v for k, v in VARIANTS[name].items() if k in ENV_KEYS}
-        env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, scene=scene, **sizes))
-        opt = env.scene.mjm.opt
-        t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
-        contacts = int(env.sim.d.nacon.numpy()[0]) / args.worlds  # after the last timed step
-        t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=32)
-        rows.append({
-            "variant": name,
-            "num_worlds": args.worlds,
-            "box_box_primitive": scene.box_box_primitive,
-            "ccd_iterations": int(opt.ccd_iterations),
-            "ccd_tolerance": float(opt.ccd_tolerance),
-            "nconmax": env.config.nconmax,
-            "njmax": env.config.njmax,
-            "multiccd": scene.multiccd,
-            "self_collision": scene.hand.self_collision,
-            "hull_vertices": scene.hull_vertices,
-            "env_control_steps_per_s": args.worlds / t_env,
-            "raw_control_steps_per_s": args.worlds / t_raw,
-            "contacts_per_world": contacts,
-            # the hold check runs at the default contact sizes: not a measure of ENV_KEYS variants
-            "hold_rate": None if sizes else hold_rate(scene, sample=sample, device=args.device,
-                                                      batch=min(args.worlds, 8192)),
-            "hold_sample_per_variant": sample,
-            "sim_faults": int(env.fault_count.item()),
-        })
-        del env
+        with grouped_candidates() if VARIANTS[name].get("grouped_candidates") else contextlib.nullcontext():
+            rows.append(measure(name, args, warmup=warmup, iters=iters, sample=sample))
         print_table(rows[-1:])
     path = write_result("physics_variants", args.device, rows, args.out, tag=args.tag)
     for r in rows:
@@ -114,6 +94,38 @@ def main() -> None:
         print(f"{r['variant']:>32}: env {r['env_control_steps_per_s']:9.0f}  raw {r['raw_control_steps_per_s']:9.0f}"
               f"  hold {hold}")
     print(f"wrote {path}")
+
+
+def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sample: int) -> dict:
+    """One variant's row: env and raw control steps/s, contacts per world, grasp hold."""
+    scene = scene_for(VARIANTS[name])
+    sizes = {k: v for k, v in VARIANTS[name].items() if k in ENV_KEYS}
+    env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, scene=scene, **sizes))
+    opt = env.scene.mjm.opt
+    t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
+    contacts = int(env.sim.d.nacon.numpy()[0]) / args.worlds  # after the last timed step
+    t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=32)
+    return {
+        "variant": name,
+        "num_worlds": args.worlds,
+        "box_box_primitive": scene.box_box_primitive,
+        "ccd_iterations": int(opt.ccd_iterations),
+        "ccd_tolerance": float(opt.ccd_tolerance),
+        "nconmax": env.config.nconmax,
+        "njmax": env.config.njmax,
+        "multiccd": scene.multiccd,
+        "self_collision": scene.hand.self_collision,
+        "hull_vertices": scene.hull_vertices,
+        "grouped_candidates": bool(VARIANTS[name].get("grouped_candidates", False)),
+        "env_control_steps_per_s": args.worlds / t_env,
+        "raw_control_steps_per_s": args.worlds / t_raw,
+        "contacts_per_world": contacts,
+        # the hold check runs at the default contact sizes: not a measure of ENV_KEYS variants
+        "hold_rate": None if sizes else hold_rate(scene, sample=sample, device=args.device,
+                                                  batch=min(args.worlds, 8192)),
+        "hold_sample_per_variant": sample,
+        "sim_faults": int(env.fault_count.item()),
+    }
 
 
 if __name__ == "__main__":

@@ -54,7 +54,7 @@ for g in $groups; do
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out"
-      run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_32 no_multiccd_no_self_collision --tag hull --out "$out" ;;
+      run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
   esac
 done
