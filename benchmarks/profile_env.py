@@ -12,6 +12,7 @@ Chrome trace. Companion of ``env_throughput.py`` for the "say where the time goe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
 sys.path.insert(0, str(Path(__file__).parent))
+from candidate_order import grouped_candidates  # noqa: E402
 from common import card_slug, write_profile  # noqa: E402
 
 from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
@@ -50,8 +52,15 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--rows", type=int, default=25)
     p.add_argument("--depth", action="store_true", help="render depth too (its kernels join the table)")
+    p.add_argument("--grouped-candidates", action="store_true",
+                   help="narrow phase on type-sorted candidates (candidate_order.py, an experiment)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
+    with grouped_candidates() if args.grouped_candidates else contextlib.nullcontext():
+        run(args)
+
+
+def run(args: argparse.Namespace) -> None:
     env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, depth=args.depth))
     gen = torch.Generator(device=args.device).manual_seed(0)
     td = env.reset()
@@ -69,12 +78,13 @@ def main() -> None:
                 td = step(td)
         if args.device.startswith("cuda"):
             torch.cuda.synchronize()
-    out, slug = Path(args.out), card_slug(args.device) + ("-depth" if args.depth else "")
+    out = Path(args.out)
+    slug = card_slug(args.device) + ("-depth" if args.depth else "") + ("-grouped" if args.grouped_candidates else "")
     out.mkdir(parents=True, exist_ok=True)
     prof.export_chrome_trace(str(out / f"profile_env-{slug}-trace.json"))
     path = write_profile(prof, out / f"profile_env-{slug}.json", benchmark="profile_env", device=args.device,
                          rows=args.rows, num_worlds=args.worlds, steps=args.steps,
-                         convex_kernels=convex_kernel_labels())
+                         grouped_candidates=args.grouped_candidates, convex_kernels=convex_kernel_labels())
     print(f"wrote {path}")
 
 

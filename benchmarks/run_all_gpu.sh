@@ -5,7 +5,8 @@
 # Groups: tests env depth train profile (default: all five, in that order; each fits one
 # 10-minute device call after the first compile), and `targets`: the issues' target rows
 # only (depth 16,384 x 64 with its fast-math variant, the planner in float32 and with TF32
-# matmuls, the teacher, the new GPU tests, the planner's sync audit, the env's kernel profile,
+# matmuls, the teacher, the new GPU tests, the planner's sync audit, the env's kernel profile
+# (also with type-sorted narrow-phase candidates),
 # env steps/s, coarser hulls and the contact switches against speed and grasp hold), most
 # important first, for a lease of a few minutes. Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
@@ -53,6 +54,7 @@ for g in $groups; do
       run gpu_tests_new python -m pytest -q -m gpu tests -k "fast_math or phase_clock or planner_actor_samples"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
+      run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --grouped-candidates --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out"
       run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
