@@ -205,6 +205,8 @@ def main() -> None:
     p.add_argument("--no-multiccd", action="store_true", help="one contact point per convex pair")
     p.add_argument("--skip-cpu", action="store_true", help="skip the classic MuJoCo row")
     p.add_argument("--no-self-collision", action="store_true", help="finger links do not collide with each other")
+    p.add_argument("--group-candidates", action="store_true",
+                   help="SceneConfig(group_candidates=True): narrow phase on type-sorted candidates")
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--raw-episode", type=int, default=32,
                    help="raw physics: control steps before a world goes back to its grasp")
@@ -220,7 +222,8 @@ def main() -> None:
         cache = None if args.grasp_cache == "none" else args.grasp_cache
         scene = SceneConfig(iterations=args.iterations, ls_iterations=args.ls_iterations,
                             ccd_iterations=args.ccd_iterations, multiccd=not args.no_multiccd,
-                            hand=HandConfig(self_collision=not args.no_self_collision))
+                            hand=HandConfig(self_collision=not args.no_self_collision),
+                            group_candidates=args.group_candidates)
         env = RotationEnv(RotationConfig(num_worlds=n, device=args.device, grasp_cache=cache, scene=scene))
         t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
         t_graph = bench_env_graph(env, device=args.device, warmup=warmup, iters=iters)
@@ -235,6 +238,7 @@ def main() -> None:
             "ccd_iterations": int(env.scene.mjm.opt.ccd_iterations),
             "multiccd": scene.multiccd,
             "self_collision": scene.hand.self_collision,
+            "group_candidates": scene.group_candidates,
             "raw_episode": args.raw_episode,
             "env_control_steps_per_s": n / t_env,
             "raw_control_steps_per_s": n / t_raw,

@@ -14,7 +14,6 @@ buys speed by dropping grasps shows it in the same row. Writes
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -22,7 +21,6 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from candidate_order import grouped_candidates  # noqa: E402
 from common import print_table, write_result  # noqa: E402
 from env_throughput import bench_env, bench_raw  # noqa: E402
 
@@ -32,11 +30,8 @@ from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache  # noqa: E402
 from dexhier.envs.grasps import validate_grasps  # noqa: E402
 
 # name -> SceneConfig overrides ("self_collision" goes to the hand; "nconmax" / "njmax", the
-# per-world contact and constraint capacity, to the env; "grouped_candidates" runs the variant
-# under candidate_order.grouped_candidates, the same physics with the narrow phase's
-# candidates sorted by pair type).
+# per-world contact and constraint capacity, to the env).
 ENV_KEYS = ("nconmax", "njmax")
-RUN_KEYS = ("grouped_candidates",)
 VARIANTS: dict[str, dict] = {
     "default": {},
     "box_box_convex": {"box_box_primitive": False},  # MuJoCo Warp's own default
@@ -46,7 +41,7 @@ VARIANTS: dict[str, dict] = {
     "no_self_collision": {"self_collision": False},
     "no_multiccd_no_self_collision": {"multiccd": False, "self_collision": False},
     "hull_32": {"hull_vertices": 32},  # coarser object hulls: cheaper GJK/EPA and face clipping
-    "grouped_candidates": {"grouped_candidates": True},
+    "grouped_candidates": {"group_candidates": True},  # same contacts, type-sorted narrow phase
     "njmax_128": {"njmax": 128, "nconmax": 28},
     "tol_iter": {"ccd_tolerance": 1e-4, "ccd_iterations": 12},
     "tol_iter_no_multiccd": {"ccd_tolerance": 1e-4, "ccd_iterations": 12, "multiccd": False},
@@ -54,7 +49,7 @@ VARIANTS: dict[str, dict] = {
 
 
 def scene_for(overrides: dict) -> SceneConfig:
-    o = {k: v for k, v in overrides.items() if k not in ENV_KEYS + RUN_KEYS}
+    o = {k: v for k, v in overrides.items() if k not in ENV_KEYS}
     hand = HandConfig(self_collision=o.pop("self_collision", True))
     return replace(SceneConfig(), hand=hand, **o)
 
@@ -85,8 +80,7 @@ def main() -> None:
     sample = args.hold_sample or (400 if cuda else 4)
     rows = []
     for name in args.variants:
-        with grouped_candidates() if VARIANTS[name].get("grouped_candidates") else contextlib.nullcontext():
-            rows.append(measure(name, args, warmup=warmup, iters=iters, sample=sample))
+        rows.append(measure(name, args, warmup=warmup, iters=iters, sample=sample))
         print_table(rows[-1:])
     path = write_result("physics_variants", args.device, rows, args.out, tag=args.tag)
     for r in rows:
@@ -116,7 +110,7 @@ def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sam
         "multiccd": scene.multiccd,
         "self_collision": scene.hand.self_collision,
         "hull_vertices": scene.hull_vertices,
-        "grouped_candidates": bool(VARIANTS[name].get("grouped_candidates", False)),
+        "group_candidates": scene.group_candidates,
         "env_control_steps_per_s": args.worlds / t_env,
         "raw_control_steps_per_s": args.worlds / t_raw,
         "contacts_per_world": contacts,

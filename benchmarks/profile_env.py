@@ -12,7 +12,6 @@ Chrome trace. Companion of ``env_throughput.py`` for the "say where the time goe
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 from pathlib import Path
 
@@ -20,10 +19,9 @@ import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
 sys.path.insert(0, str(Path(__file__).parent))
-from candidate_order import grouped_candidates  # noqa: E402
 from common import card_slug, write_profile  # noqa: E402
 
-from dexhier.envs import RotationConfig, RotationEnv  # noqa: E402
+from dexhier.envs import RotationConfig, RotationEnv, SceneConfig  # noqa: E402
 
 
 def convex_kernel_labels() -> dict[str, str]:
@@ -53,15 +51,11 @@ def main() -> None:
     p.add_argument("--rows", type=int, default=25)
     p.add_argument("--depth", action="store_true", help="render depth too (its kernels join the table)")
     p.add_argument("--grouped-candidates", action="store_true",
-                   help="narrow phase on type-sorted candidates (candidate_order.py, an experiment)")
+                   help="SceneConfig(group_candidates=True): narrow phase on type-sorted candidates")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
-    with grouped_candidates() if args.grouped_candidates else contextlib.nullcontext():
-        run(args)
-
-
-def run(args: argparse.Namespace) -> None:
-    env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, depth=args.depth))
+    scene = SceneConfig(group_candidates=args.grouped_candidates)
+    env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, depth=args.depth, scene=scene))
     gen = torch.Generator(device=args.device).manual_seed(0)
     td = env.reset()
 

@@ -72,6 +72,8 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tf32", action="store_true",
                    help="float32 matmuls on TF32 tensor cores (torch.set_float32_matmul_precision('high')); "
                         "an A/B for a future config option, off in the stages today")
+    p.add_argument("--group-candidates", action="store_true",
+                   help="env.scene.group_candidates=true: MuJoCo Warp's narrow phase on type-sorted candidates")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
 
 
@@ -90,6 +92,8 @@ def stage_config(stage: str, args):
     overrides = [f"preset={args.preset}", f"device={args.device}", f"env.num_worlds={args.num_worlds}",
                  f"horizon={args.horizon}", f"ppo.minibatch_size={args.minibatch}", "logger=none", "progress=false",
                  f"env.depth={str(args.depth).lower()}"]  # fmt: skip
+    if args.group_candidates:
+        overrides.append("+env.scene.group_candidates=true")
     if args.ppo_cuda_graph is not None:
         overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
     if stage == "planner":
@@ -122,6 +126,7 @@ def measure(stage: str, args) -> dict:
     return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),
             "skill_autocast": cfg.skill.get("autocast") if "skill" in cfg else None,
             "tf32": torch.get_float32_matmul_precision() != "highest",
+            "group_candidates": args.group_candidates,
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # where an iteration's time goes: collection (policy + env) and the learner's update

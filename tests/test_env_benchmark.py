@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from pathlib import Path
 
@@ -59,21 +58,3 @@ def test_profile_names_the_convex_kernels_by_geom_pair():
     assert {"BOX-MESH", "CAPSULE-MESH"} <= set(labels.values())
     assert all(name.startswith("ccd_kernel_builder__locals__ccd_kernel_") for name in labels)
 
-
-def test_grouped_candidates_give_the_same_contacts():
-    from candidate_order import grouped_candidates
-
-    def contacts(grouped: bool):
-        env = _env()
-        env._action.fill_(0.3)
-        with grouped_candidates() if grouped else contextlib.nullcontext():
-            for _ in range(3):
-                env._run_step()
-        d = env.sim.d
-        n = int(d.nacon.numpy()[0])
-        pool = sorted(zip(d.contact.worldid.numpy()[:n].tolist(), map(tuple, d.contact.geom.numpy()[:n].tolist()), strict=True))
-        return pool, env.sim.data.qpos.clone()
-
-    (plain, q_plain), (grouped, q_grouped) = contacts(False), contacts(True)
-    assert len(plain) > 0 and grouped == plain
-    torch.testing.assert_close(q_grouped, q_plain, rtol=0, atol=1e-4)  # only the summation order differs

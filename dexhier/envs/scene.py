@@ -71,6 +71,10 @@ class SceneConfig:
             16,384 worlds (``benchmarks/results/physics_variants-*``). Set through
             ``mjDSBL_NATIVECCD`` on the Warp model only; classic MuJoCo, where that flag means
             something else, keeps its own default.
+        group_candidates: MuJoCo Warp only: run its narrow phase on the broad-phase
+            candidates stable-sorted by geom-pair type (``dexhier.envs.narrowphase``), so each
+            warp of a GJK/EPA kernel works on one pair type. Same contacts; wraps a private
+            MuJoCo Warp function (checked against the pinned version).
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS
@@ -87,6 +91,7 @@ class SceneConfig:
     multiccd: bool = True
     hull_vertices: int = MAX_HULL_VERTICES
     box_box_primitive: bool = True
+    group_candidates: bool = False
 
     def __post_init__(self) -> None:
         if not self.objects:

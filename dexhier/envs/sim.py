@@ -20,6 +20,7 @@ import torch
 import warp as wp
 
 from dexhier.envs.bridge import WarpViews
+from dexhier.envs.narrowphase import enable_grouped_candidates
 from dexhier.envs.scene import VARIANT_FIELDS, Scene
 from dexhier.modules.rotations import quat_rotate
 
@@ -116,6 +117,8 @@ class BatchedSim:
         if scene.config.box_box_primitive:
             # Read when the narrow phase is built: box pairs go to the analytic collider.
             self.m.opt.disableflags |= mjw.DisableBit.NATIVECCD
+        if scene.config.group_candidates:
+            enable_grouped_candidates(self.d)
         self.data = WarpViews(self.d, DATA_VIEWS)
         self.contacts = WarpViews(self.d.contact, ("geom", "worldid", "dist"))
         self.model = WarpViews(self.m, BATCHED_MODEL_FIELDS)

@@ -1,0 +1,93 @@
+"""Type-grouped narrow-phase candidates: same contacts, only for the simulations that ask."""
+
+from __future__ import annotations
+
+import mujoco_warp
+import pytest
+import torch
+import warp as wp
+from mujoco_warp._src import collision_driver
+from mujoco_warp._src.types import GeomType
+
+from dexhier.envs import RotationConfig, RotationEnv, SceneConfig, narrowphase
+from dexhier.envs.sim import BATCHED_MODEL_FIELDS
+
+
+def _env(group: bool) -> RotationEnv:
+    env = RotationEnv(RotationConfig(num_worlds=6, device="cpu", scene=SceneConfig(group_candidates=group)))
+    env.set_seed(3)
+    env.reset()
+    env._action.fill_(0.3)
+    return env
+
+
+def _contacts(env: RotationEnv) -> list:
+    d = env.sim.d
+    n = int(d.nacon.numpy()[0])
+    geoms = map(tuple, d.contact.geom.numpy()[:n].tolist())
+    return sorted(zip(d.contact.worldid.numpy()[:n].tolist(), geoms, strict=True))
+
+
+def test_grouped_candidates_give_the_same_contacts_and_state():
+    plain, grouped = _env(False), _env(True)
+    with wp.ScopedDevice("cpu"):  # one physics substep from the same state
+        for env in (plain, grouped):
+            mujoco_warp.step(env.sim.m, env.sim.d)
+    assert len(_contacts(plain)) > 0 and _contacts(grouped) == _contacts(plain)
+    # the same contacts enter the solver in another order: equal up to float summation order
+    # (a contact-rich grasp amplifies that roundoff over later steps, so compare one substep)
+    torch.testing.assert_close(grouped.sim.data.qpos, plain.sim.data.qpos, rtol=0, atol=1e-6)
+    torch.testing.assert_close(grouped.sim.data.qvel, plain.sim.data.qvel, rtol=0, atol=1e-4)
+
+
+def test_the_sort_groups_candidates_by_pair_type_and_only_for_registered_sims():
+    seen = {}
+    original = narrowphase.sort_candidates_by_pair_type
+
+    def spy(m, d, ctx):
+        original(m, d, ctx)
+        n = int(d.ncollision.numpy()[0])
+        gtype = m.geom_type.numpy()
+        pairs = ctx.collision_pair.numpy()[:n]
+        seen.setdefault(id(d), []).append([(GeomType(gtype[a]), GeomType(gtype[b])) for a, b in pairs])
+
+    narrowphase.sort_candidates_by_pair_type = spy
+    try:
+        plain, grouped = _env(False), _env(True)
+        plain._run_step()
+        grouped._run_step()
+    finally:
+        narrowphase.sort_candidates_by_pair_type = original
+    assert id(plain.sim.d) not in seen and id(grouped.sim.d) in seen
+    for types in seen[id(grouped.sim.d)]:
+        runs = [t for i, t in enumerate(types) if i == 0 or t != types[i - 1]]
+        assert len(runs) == len(set(runs)), f"pair types not contiguous: {runs}"
+    assert getattr(collision_driver._narrowphase, "_dexhier_grouped", False)
+
+
+def test_grouped_candidates_refuse_an_unchecked_mujoco_warp(monkeypatch):
+    monkeypatch.setattr(mujoco_warp, "__version__", "9.9.9")
+    with pytest.raises(RuntimeError, match="group_candidates=False"):
+        _env(True)
+
+
+@pytest.mark.gpu
+def test_grouped_candidates_inside_a_cuda_graph():
+    envs = [RotationEnv(RotationConfig(num_worlds=512, device="cuda", scene=SceneConfig(group_candidates=g)))
+            for g in (False, True)]
+    steps = []
+    for env in envs:
+        env.set_seed(3)
+        env.reset()
+        m, d = env.sim.m, env.sim.d
+        steps.append(env.sim.capture(lambda m=m, d=d: mujoco_warp.step(m, d)))  # one substep
+    src, dst = envs[0].sim, envs[1].sim
+    for name in ("qpos", "qvel", "ctrl", "qacc_warmstart"):  # the same start state in both
+        getattr(dst.data, name).copy_(getattr(src.data, name))
+    for name in BATCHED_MODEL_FIELDS:
+        getattr(dst.model, name).copy_(getattr(src.model, name))
+    for step in steps:
+        step()
+    torch.cuda.synchronize()
+    assert len(_contacts(envs[0])) > 0 and _contacts(envs[1]) == _contacts(envs[0])
+    torch.testing.assert_close(dst.data.qpos, src.data.qpos, rtol=0, atol=1e-5)
