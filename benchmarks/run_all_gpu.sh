@@ -51,7 +51,7 @@ for g in $groups; do
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
-      run gpu_tests_new python -m pytest -q -m gpu tests -k "fast_math or phase_clock or planner_actor_samples"
+      run gpu_tests_new python -m pytest -q -m gpu tests -k "fast_math or phase_clock or planner_actor_samples or grouped_candidates"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
       run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --grouped-candidates --out "$out"
