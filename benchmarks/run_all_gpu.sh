@@ -3,12 +3,12 @@
 # Usage on the device machine, after staging the packages (../shared/device/README.md):
 #   DEXHIER_GIT_REV=<rev> bash benchmarks/run_all_gpu.sh [GROUP...]
 # Groups: tests env depth train profile (default: all five, in that order; each fits one
-# 10-minute device call after the first compile), and `targets`: the issues' target rows
-# only (depth 16,384 x 64 with its fast-math variant, the planner in float32 and with TF32
-# matmuls, the teacher, the new GPU tests, the planner's sync audit, the env's kernel profile
-# (also with type-sorted narrow-phase candidates),
-# env steps/s, coarser hulls and the contact switches against speed and grasp hold), most
-# important first, for a lease of a few minutes. Each step runs even if an earlier one failed, under
+# 10-minute device call after the first compile), and `targets`: the open questions and the
+# issues' target rows only, most important first, for a lease of a few minutes (the new GPU
+# tests; grouped narrow-phase candidates, coarser hulls and the contact switches against
+# speed and grasp hold; the env's kernel profile with and without grouping; env steps/s and
+# the planner with and without it; the planner with TF32 matmuls; the teacher; the
+# planner's sync audit; depth at 16,384 x 64). Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
 # STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
 set -u
@@ -47,16 +47,19 @@ for g in $groups; do
       run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --no-ppo-cuda-graph --out "$out"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
     targets)
-      run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out"
-      run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
-      run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
-      run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
+      # the open questions first: the new GPU tests, then the physics levers of #2 and #5
       run gpu_tests_new python -m pytest -q -m gpu tests -k "fast_math or phase_clock or planner_actor_samples or grouped_candidates"
-      run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
+      run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
       run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --grouped-candidates --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out"
-      run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out" ;;
+      run env_grouped python benchmarks/env_throughput.py --device cuda --worlds 16384 --group-candidates --tag grouped --out "$out"
+      run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
+      run train_planner_grouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --out "$out/planner-grouped"
+      run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
+      run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
+      run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
+      run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
   esac
 done
