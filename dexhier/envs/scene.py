@@ -74,7 +74,9 @@ class SceneConfig:
         group_candidates: MuJoCo Warp only: run its narrow phase on the broad-phase
             candidates stable-sorted by geom-pair type (``dexhier.envs.narrowphase``), so each
             warp of a GJK/EPA kernel works on one pair type. Same contacts; wraps a private
-            MuJoCo Warp function (checked against the pinned version).
+            MuJoCo Warp function (checked against the pinned version). Off until its speed is
+            measured on a GPU (``benchmarks/physics_variants.py --variants default
+            grouped_candidates``).
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS
