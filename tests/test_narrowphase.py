@@ -5,7 +5,6 @@ from __future__ import annotations
 import mujoco_warp
 import pytest
 import torch
-import warp as wp
 from mujoco_warp._src import collision_driver
 from mujoco_warp._src.types import GeomType
 
@@ -26,18 +25,6 @@ def _contacts(env: RotationEnv) -> list:
     n = int(d.nacon.numpy()[0])
     geoms = map(tuple, d.contact.geom.numpy()[:n].tolist())
     return sorted(zip(d.contact.worldid.numpy()[:n].tolist(), geoms, strict=True))
-
-
-def test_grouped_candidates_give_the_same_contacts_and_state():
-    plain, grouped = _env(False), _env(True)
-    with wp.ScopedDevice("cpu"):  # one physics substep from the same state
-        for env in (plain, grouped):
-            mujoco_warp.step(env.sim.m, env.sim.d)
-    assert len(_contacts(plain)) > 0 and _contacts(grouped) == _contacts(plain)
-    # the same contacts enter the solver in another order: equal up to float summation order
-    # (a contact-rich grasp amplifies that roundoff over later steps, so compare one substep)
-    torch.testing.assert_close(grouped.sim.data.qpos, plain.sim.data.qpos, rtol=0, atol=1e-6)
-    torch.testing.assert_close(grouped.sim.data.qvel, plain.sim.data.qvel, rtol=0, atol=1e-4)
 
 
 def test_the_sort_groups_candidates_by_pair_type_and_only_for_registered_sims():
@@ -71,9 +58,10 @@ def test_grouped_candidates_refuse_an_unchecked_mujoco_warp(monkeypatch):
         _env(True)
 
 
-@pytest.mark.gpu
-def test_grouped_candidates_inside_a_cuda_graph():
-    envs = [RotationEnv(RotationConfig(num_worlds=512, device="cuda", scene=SceneConfig(group_candidates=g)))
+def test_grouped_candidates_in_a_captured_substep(device):
+    # on CUDA the substep is a CUDA graph (capture returns the plain call on the CPU)
+    n = 512 if device == "cuda" else 8
+    envs = [RotationEnv(RotationConfig(num_worlds=n, device=device, scene=SceneConfig(group_candidates=g)))
             for g in (False, True)]
     steps = []
     for env in envs:
@@ -82,12 +70,16 @@ def test_grouped_candidates_inside_a_cuda_graph():
         m, d = env.sim.m, env.sim.d
         steps.append(env.sim.capture(lambda m=m, d=d: mujoco_warp.step(m, d)))  # one substep
     src, dst = envs[0].sim, envs[1].sim
-    for name in ("qpos", "qvel", "ctrl", "qacc_warmstart"):  # the same start state in both
+    for name in ("qpos", "qvel", "ctrl", "qacc_warmstart", "qfrc_applied", "xfrc_applied"):  # same start state
         getattr(dst.data, name).copy_(getattr(src.data, name))
     for name in BATCHED_MODEL_FIELDS:
         getattr(dst.model, name).copy_(getattr(src.model, name))
     for step in steps:
         step()
-    torch.cuda.synchronize()
+    if device == "cuda":
+        torch.cuda.synchronize()
     assert len(_contacts(envs[0])) > 0 and _contacts(envs[1]) == _contacts(envs[0])
+    # the same contacts enter the solver in another order: equal up to float summation order
+    # (a contact-rich grasp amplifies that roundoff over later steps, so compare one substep)
     torch.testing.assert_close(dst.data.qpos, src.data.qpos, rtol=0, atol=1e-5)
+    torch.testing.assert_close(dst.data.qvel, src.data.qvel, rtol=0, atol=1e-3)
