@@ -48,7 +48,7 @@ for g in $groups; do
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
     targets)
       # the open questions first: the new GPU tests, then the physics levers of #2 and #5
-      run gpu_tests_new python -m pytest -q -m gpu tests -k "fast_math or phase_clock or planner_actor_samples or grouped_candidates"
+      run gpu_tests_new python -m pytest -q tests/test_gpu.py tests/test_narrowphase.py -k "fast_math or phase_clock or planner_actor_samples or captured_substep"
       run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
       run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --grouped-candidates --out "$out"
