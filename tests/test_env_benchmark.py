@@ -57,4 +57,3 @@ def test_profile_names_the_convex_kernels_by_geom_pair():
     # hand boxes and fingertip capsules against the object's hull go through GJK/EPA
     assert {"BOX-MESH", "CAPSULE-MESH"} <= set(labels.values())
     assert all(name.startswith("ccd_kernel_builder__locals__ccd_kernel_") for name in labels)
-

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import mujoco_warp
 import pytest
 import torch
 from mujoco_warp._src import collision_driver
 from mujoco_warp._src.types import GeomType
 
-from dexhier.envs import RotationConfig, RotationEnv, SceneConfig, narrowphase
-from dexhier.envs.sim import BATCHED_MODEL_FIELDS
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from env_throughput import SimSnapshot  # noqa: E402
+
+from dexhier.envs import RotationConfig, RotationEnv, SceneConfig, narrowphase  # noqa: E402
+from dexhier.envs.sim import BATCHED_MODEL_FIELDS  # noqa: E402
 
 
 def _env(group: bool) -> RotationEnv:
@@ -70,7 +77,7 @@ def test_grouped_candidates_in_a_captured_substep(device):
         m, d = env.sim.m, env.sim.d
         steps.append(env.sim.capture(lambda m=m, d=d: mujoco_warp.step(m, d)))  # one substep
     src, dst = envs[0].sim, envs[1].sim
-    for name in ("qpos", "qvel", "ctrl", "qacc_warmstart", "qfrc_applied", "xfrc_applied"):  # same start state
+    for name in SimSnapshot.FIELDS:  # the same start state: everything a step reads
         getattr(dst.data, name).copy_(getattr(src.data, name))
     for name in BATCHED_MODEL_FIELDS:
         getattr(dst.model, name).copy_(getattr(src.model, name))
