@@ -82,7 +82,8 @@ def main() -> None:
     for name in args.variants:
         rows.append(measure(name, args, warmup=warmup, iters=iters, sample=sample))
         print_table(rows[-1:])
-    path = write_result("physics_variants", args.device, rows, args.out, tag=args.tag)
+        # rewritten after every variant, so a run cut short by its time limit keeps its rows
+        path = write_result("physics_variants", args.device, rows, args.out, tag=args.tag)
     for r in rows:
         hold = "n/a" if r["hold_rate"] is None else f"{r['hold_rate']:.3f}"
         print(f"{r['variant']:>32}: env {r['env_control_steps_per_s']:9.0f}  raw {r['raw_control_steps_per_s']:9.0f}"
