@@ -50,11 +50,11 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--rows", type=int, default=25)
     p.add_argument("--depth", action="store_true", help="render depth too (its kernels join the table)")
-    p.add_argument("--grouped-candidates", action="store_true",
+    p.add_argument("--group-candidates", action="store_true",
                    help="SceneConfig(group_candidates=True): narrow phase on type-sorted candidates")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
-    scene = SceneConfig(group_candidates=args.grouped_candidates)
+    scene = SceneConfig(group_candidates=args.group_candidates)
     env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, depth=args.depth, scene=scene))
     gen = torch.Generator(device=args.device).manual_seed(0)
     td = env.reset()
@@ -73,12 +73,12 @@ def main() -> None:
         if args.device.startswith("cuda"):
             torch.cuda.synchronize()
     out = Path(args.out)
-    slug = card_slug(args.device) + ("-depth" if args.depth else "") + ("-grouped" if args.grouped_candidates else "")
+    slug = card_slug(args.device) + ("-depth" if args.depth else "") + ("-grouped" if args.group_candidates else "")
     out.mkdir(parents=True, exist_ok=True)
     prof.export_chrome_trace(str(out / f"profile_env-{slug}-trace.json"))
     path = write_profile(prof, out / f"profile_env-{slug}.json", benchmark="profile_env", device=args.device,
                          rows=args.rows, num_worlds=args.worlds, steps=args.steps,
-                         grouped_candidates=args.grouped_candidates, convex_kernels=convex_kernel_labels())
+                         group_candidates=args.group_candidates, convex_kernels=convex_kernel_labels())
     print(f"wrote {path}")
 
 

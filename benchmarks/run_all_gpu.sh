@@ -51,7 +51,7 @@ for g in $groups; do
       run gpu_tests_new python -m pytest -q tests/test_gpu.py tests/test_narrowphase.py -k "fast_math or phase_clock or planner_actor_samples or captured_substep"
       run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
-      run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --grouped-candidates --out "$out"
+      run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --group-candidates --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out"
       run env_grouped python benchmarks/env_throughput.py --device cuda --worlds 16384 --group-candidates --tag grouped --out "$out"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"

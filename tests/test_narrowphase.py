@@ -34,7 +34,7 @@ def _contacts(env: RotationEnv) -> list:
     return sorted(zip(d.contact.worldid.numpy()[:n].tolist(), geoms, strict=True))
 
 
-def test_the_sort_groups_candidates_by_pair_type_and_only_for_registered_sims():
+def test_the_sort_groups_candidates_by_pair_type_and_only_for_registered_sims(monkeypatch):
     seen = {}
     original = narrowphase.sort_candidates_by_pair_type
 
@@ -45,13 +45,10 @@ def test_the_sort_groups_candidates_by_pair_type_and_only_for_registered_sims():
         pairs = ctx.collision_pair.numpy()[:n]
         seen.setdefault(id(d), []).append([(GeomType(gtype[a]), GeomType(gtype[b])) for a, b in pairs])
 
-    narrowphase.sort_candidates_by_pair_type = spy
-    try:
-        plain, grouped = _env(False), _env(True)
-        plain._run_step()
-        grouped._run_step()
-    finally:
-        narrowphase.sort_candidates_by_pair_type = original
+    monkeypatch.setattr(narrowphase, "sort_candidates_by_pair_type", spy)
+    plain, grouped = _env(False), _env(True)
+    plain._run_step()
+    grouped._run_step()
     assert id(plain.sim.d) not in seen and id(grouped.sim.d) in seen
     for types in seen[id(grouped.sim.d)]:
         runs = [t for i, t in enumerate(types) if i == 0 or t != types[i - 1]]
