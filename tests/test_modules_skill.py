@@ -107,3 +107,30 @@ def test_config_errors_are_clear():
         TeacherConfig(priv_dim=0)
     with pytest.raises(ValueError, match="activation"):
         TeacherConfig(activation="swish!")
+
+
+@pytest.mark.parametrize("num_layers", [1, 2])
+def test_sequence_encoder_last_block_reads_only_the_summary_token(num_layers):
+    # the last block runs token 0 alone; it must give what the full block gives for token 0,
+    # and the same gradients, or trained checkpoints would act differently
+    from dexhier.modules import SequenceEncoder
+
+    torch.manual_seed(0)  # float64, so that the two orders of summation agree to ~1e-12
+    enc = SequenceEncoder(in_dim=12, max_steps=30, context_dim=3, d_model=32, num_heads=4,
+                          num_layers=num_layers).double()
+    seq, ctx = torch.randn(5, 30, 12, dtype=torch.float64), torch.randn(5, 3, dtype=torch.float64)
+
+    def full(seq, ctx):  # every block on every token, as before the shortcut
+        x = torch.cat([enc.summary.expand(5, 1, -1) + enc.context(ctx).unsqueeze(1),
+                       enc.embed(seq) + enc.position], dim=1)
+        for block in enc.blocks:
+            x = block(x)
+        return enc.norm(x[:, 0])
+
+    out, ref = enc(seq, ctx), full(seq, ctx)
+    assert out.shape == (5, 32)
+    torch.testing.assert_close(out, ref, rtol=0, atol=1e-12)
+    grads = [torch.autograd.grad(f(seq, ctx).square().sum(), list(enc.parameters())) for f in (enc, full)]
+    for a, b in zip(*grads, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-12)
+    assert any(g.abs().sum() > 0 for g in grads[0])

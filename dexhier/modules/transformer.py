@@ -27,11 +27,24 @@ class _Block(nn.Module):
         self.proj = nn.Linear(d_model, d_model)
         self.ff = nn.Sequential(nn.Linear(d_model, ff_dim), nn.GELU(), nn.Linear(ff_dim, d_model))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, *, first_only: bool = False) -> torch.Tensor:
+        """``[B, T, d] -> [B, T, d]``; with ``first_only`` only token 0's output, ``[B, 1, d]``.
+
+        ``first_only`` is for the last block, whose other outputs nobody reads: token 0 alone
+        queries every token's keys and values, and only it goes through the projection and the
+        feed-forward (the same numbers, about half the block's work).
+        """
         b, t, d = x.shape
-        q, k, v = self.qkv(self.norm1(x)).reshape(b, t, 3, self.num_heads, d // self.num_heads).unbind(2)
+        h, dh = self.norm1(x), d // self.num_heads
+        if first_only:
+            w, bias = self.qkv.weight, self.qkv.bias
+            q = F.linear(h[:, :1], w[:d], bias[:d]).reshape(b, 1, self.num_heads, dh)
+            k, v = F.linear(h, w[d:], bias[d:]).reshape(b, t, 2, self.num_heads, dh).unbind(2)
+            x = x[:, :1]
+        else:
+            q, k, v = self.qkv(h).reshape(b, t, 3, self.num_heads, dh).unbind(2)
         att = F.scaled_dot_product_attention(q.transpose(1, 2), k.transpose(1, 2), v.transpose(1, 2))
-        x = x + self.proj(att.transpose(1, 2).reshape(b, t, d))
+        x = x + self.proj(att.transpose(1, 2).reshape(b, x.shape[1], d))
         return x + self.ff(self.norm2(x))
 
 
@@ -79,6 +92,6 @@ class SequenceEncoder(nn.Module):
         if self.context is not None:
             summary = summary + self.context(context).unsqueeze(1)
         x = torch.cat([summary, tokens], dim=1)
-        for block in self.blocks:
-            x = block(x)
+        for i, block in enumerate(self.blocks):
+            x = block(x, first_only=i == len(self.blocks) - 1)  # only the summary token is read
         return self.norm(x[:, 0])
