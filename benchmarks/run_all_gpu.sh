@@ -58,7 +58,7 @@ for g in $groups; do
       run train_planner_grouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --out "$out/planner-grouped"
       run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
-      run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 4096 --stage planner --depth --out "$out"
+      run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"  # the policy forward at the target size
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out" ;;
     *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
   esac

@@ -4,7 +4,9 @@
     python benchmarks/train_throughput.py --device cpu --num-worlds 4 --iterations 2   # smoke
 
 Env-only: the same transformed env stepped as the collector steps it (``step_and_maybe_reset``,
-auto-resets included) with zero actions in place of the policy.
+auto-resets included) with zero actions in place of the policy (``env_frames_per_s``, the
+issue's reference), and with uniform random actions (``env_moving_frames_per_s``: the fingers
+move, as under a policy, so train time minus this is the policy's and the update's own cost).
 Train: the stage's ``train`` loop (Collector + learner update) for ``--iterations``. The
 planner row runs the full pipeline: student skill (depth when the env renders it), planner,
 PPO update. Writes ``benchmarks/results/train_throughput-<card>-<date>.json``.
@@ -42,17 +44,26 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def env_frames_per_s(env, steps: int) -> float:
+def env_frames_per_s(env, steps: int, *, moving: bool = False) -> float:
     """The transformed env stepped as the collector steps it (``step_and_maybe_reset``, so
-    finished episodes are reset), with zero actions instead of a policy."""
+    finished episodes are reset), with zero actions instead of a policy; with ``moving``,
+    uniform actions in [-1, 1], so the fingers move as under a policy (the contacts and the
+    solver's work differ from a held grasp, and that is part of what a policy's rollout costs)."""
     td = env.reset()
     action = torch.zeros(*env.batch_size, 16, device=env.device)
+    gen = torch.Generator(device=env.device).manual_seed(0)
+
+    def step(td):
+        if moving:
+            action.uniform_(-1.0, 1.0, generator=gen)
+        return env.step_and_maybe_reset(td.set("action", action))[1]
+
     for _ in range(2):
-        _, td = env.step_and_maybe_reset(td.set("action", action))
+        td = step(td)
     _sync(env.device)
     t0 = time.perf_counter()
     for _ in range(steps):
-        _, td = env.step_and_maybe_reset(td.set("action", action))
+        td = step(td)
     _sync(env.device)
     return steps * env.batch_size[0] / (time.perf_counter() - t0)
 
@@ -115,6 +126,7 @@ def measure(stage: str, args) -> dict:
     cfg, parts = build_stage(stage, args)
     fpb = args.num_worlds * args.horizon
     env_fps = env_frames_per_s(parts.env, steps=args.env_steps)
+    env_moving_fps = env_frames_per_s(parts.env, steps=args.env_steps, moving=True)
     with tempfile.TemporaryDirectory() as tmp:
         cfg.out_dir, cfg.total_frames, cfg.checkpoint_every = tmp, fpb * (args.iterations + 1), args.iterations + 1
         loop = loop_config(cfg, fpb)
@@ -129,6 +141,8 @@ def measure(stage: str, args) -> dict:
             "group_candidates": args.group_candidates,
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
+            # the same with random actions: separates the physics of a moving hand from the policy's cost
+            "env_moving_frames_per_s": env_moving_fps,
             # where an iteration's time goes: collection (policy + env) and the learner's update
             "collect_s": statistics.median(r["collect_s"] for r in timed),
             "update_s": statistics.median(r["update_s"] for r in timed)}

@@ -22,6 +22,7 @@ def test_train_throughput_and_update_profile_write_results(tmp_path):
     row = doc["rows"][0]
     assert doc["float32_matmul_precision"] == "highest" and row["tf32"] is False
     assert row["stage"] == "teacher" and row["train_frames_per_s"] > 0 and row["env_frames_per_s"] > 0
+    assert row["env_moving_frames_per_s"] > 0
     assert row["collect_s"] > 0 and row["update_s"] > 0
     _run("profile_update.py", "--stage", "planner", "--depth", "--out", str(tmp_path))
     (profile,) = tmp_path.glob("profile_update-planner-*.json")
