@@ -5,8 +5,8 @@ stage's own Collector (``horizon`` steps of policy, env and collector bookkeepin
 one PPO update under ``torch.cuda.set_sync_debug_mode("warn")``. Every synchronizing CUDA call is
 traced to the innermost frames outside torch itself, and counted per step (collection) or per
 update. A sync stalls the host until the GPU drains, so a host-bound loop pays for each one.
-Two timing rows follow (``ms``, over ``--steps`` calls): the policy forward alone and a
-collection step (policy + ``step_and_maybe_reset``).
+Two timing rows follow (``ms``, over ``--steps`` calls, without autograd as the Collector runs):
+the policy forward alone and a collection step (policy + ``step_and_maybe_reset``).
 
     python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth
     python benchmarks/sync_audit.py --device cpu --num-worlds 4 --steps 2   # sanity run (no syncs on the CPU)
@@ -23,12 +23,13 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import print_table, time_per_call, write_result  # noqa: E402
-from train_throughput import add_stage_args, build_stage, parse_stage_args  # noqa: E402
+from train_throughput import add_stage_args, build_stage, parse_stage_args, policy_forward_s  # noqa: E402
 
 from dexhier.objectives import stage_collector  # noqa: E402
 
@@ -96,16 +97,16 @@ def main() -> None:
     with count_syncs(device, frames=args.frames) as update:
         parts.learner.update(batch)
     rows = rows_of("collect_step", collect, args.horizon) + rows_of("update", update, 1)
-    td = env.reset()
-    state = {"td": td}
+    rows.append({"phase": "timing", "site": "policy_forward", "syncs": None,
+                 "ms": 1e3 * policy_forward_s(parts, steps=args.steps)})
+    state = {"td": env.reset()}
 
     def collect_step() -> None:
         _, state["td"] = env.step_and_maybe_reset(policy(state["td"]))
 
-    timing = {"policy_forward": lambda: policy(td.clone(False)), "collect_step": collect_step}
-    for name, fn in timing.items():
-        ms = 1e3 * time_per_call(fn, device=args.device, warmup=2, iters=args.steps)
-        rows.append({"phase": "timing", "site": name, "syncs": None, "ms": ms})
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):  # as the Collector steps
+        ms = 1e3 * time_per_call(collect_step, device=args.device, warmup=2, iters=args.steps)
+    rows.append({"phase": "timing", "site": "collect_step", "syncs": None, "ms": ms})
     print_table(rows)
     print(write_result("sync_audit", args.device, rows, args.out, tag=args.stage))
     env.close()

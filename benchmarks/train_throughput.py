@@ -23,18 +23,20 @@ from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
+from torchrl.envs.utils import set_exploration_type
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from common import print_table, write_result  # noqa: E402
+from common import print_table, time_per_call, write_result  # noqa: E402
 from stages.hierarchy import AUTOCAST_DTYPES  # noqa: E402
 from stages.planner import build_planner_stage  # noqa: E402
 from stages.runner import loop_config, quiet_warp  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
 
 from dexhier.objectives import train  # noqa: E402
+from dexhier.objectives.trainer import exploration_type  # noqa: E402
 
 STAGES = {"teacher": ("train_skill_teacher", build_teacher_stage), "planner": ("train_planner", build_planner_stage)}
 
@@ -66,6 +68,15 @@ def env_frames_per_s(env, steps: int, *, moving: bool = False) -> float:
         td = step(td)
     _sync(env.device)
     return steps * env.batch_size[0] / (time.perf_counter() - t0)
+
+
+def policy_forward_s(parts, *, steps: int, exploration: str = "random") -> float:
+    """Seconds per rollout-policy call on a freshly reset batch, as the Collector calls it:
+    without autograd and with the loop's exploration type (sampled actions)."""
+    td = parts.env.reset()
+    with torch.no_grad(), set_exploration_type(exploration_type(exploration)):
+        return time_per_call(lambda: parts.policy(td.clone(False)), device=str(parts.env.device),
+                             warmup=2, iters=steps)
 
 
 def add_stage_args(p: argparse.ArgumentParser) -> None:
@@ -127,6 +138,7 @@ def measure(stage: str, args) -> dict:
     fpb = args.num_worlds * args.horizon
     env_fps = env_frames_per_s(parts.env, steps=args.env_steps)
     env_moving_fps = env_frames_per_s(parts.env, steps=args.env_steps, moving=True)
+    policy_ms = 1e3 * policy_forward_s(parts, steps=args.env_steps)
     with tempfile.TemporaryDirectory() as tmp:
         cfg.out_dir, cfg.total_frames, cfg.checkpoint_every = tmp, fpb * (args.iterations + 1), args.iterations + 1
         loop = loop_config(cfg, fpb)
@@ -143,6 +155,7 @@ def measure(stage: str, args) -> dict:
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # the same with random actions: separates the physics of a moving hand from the policy's cost
             "env_moving_frames_per_s": env_moving_fps,
+            "policy_forward_ms": policy_ms,  # one rollout-policy call for all worlds, no autograd
             # where an iteration's time goes: collection (policy + env) and the learner's update
             "collect_s": statistics.median(r["collect_s"] for r in timed),
             "update_s": statistics.median(r["update_s"] for r in timed)}

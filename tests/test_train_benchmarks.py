@@ -22,7 +22,7 @@ def test_train_throughput_and_update_profile_write_results(tmp_path):
     row = doc["rows"][0]
     assert doc["float32_matmul_precision"] == "highest" and row["tf32"] is False
     assert row["stage"] == "teacher" and row["train_frames_per_s"] > 0 and row["env_frames_per_s"] > 0
-    assert row["env_moving_frames_per_s"] > 0
+    assert row["env_moving_frames_per_s"] > 0 and row["policy_forward_ms"] > 0
     assert row["collect_s"] > 0 and row["update_s"] > 0
     _run("profile_update.py", "--stage", "planner", "--depth", "--out", str(tmp_path))
     (profile,) = tmp_path.glob("profile_update-planner-*.json")
@@ -35,6 +35,8 @@ def test_sync_audit_writes_a_row_per_phase(tmp_path):
     (result,) = tmp_path.glob("sync_audit-*-teacher.json")
     rows = json.loads(result.read_text())["rows"]
     assert {(r["phase"], r["site"]) for r in rows} >= {("collect_step", "(all)"), ("update", "(all)")}
+    timing = {r["site"]: r["ms"] for r in rows if r["phase"] == "timing"}
+    assert set(timing) == {"policy_forward", "collect_step"} and min(timing.values()) > 0
 
 
 def test_sync_audit_names_call_sites_outside_torch():
