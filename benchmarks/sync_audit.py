@@ -23,13 +23,18 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import torch
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import print_table, time_per_call, write_result  # noqa: E402
-from train_throughput import add_stage_args, build_stage, parse_stage_args, policy_forward_s  # noqa: E402
+from train_throughput import (  # noqa: E402
+    add_stage_args,
+    build_stage,
+    collector_mode,
+    parse_stage_args,
+    policy_forward_s,
+)
 
 from dexhier.objectives import stage_collector  # noqa: E402
 
@@ -104,7 +109,7 @@ def main() -> None:
     def collect_step() -> None:
         _, state["td"] = env.step_and_maybe_reset(policy(state["td"]))
 
-    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):  # as the Collector steps
+    with collector_mode():
         ms = 1e3 * time_per_call(collect_step, device=args.device, warmup=2, iters=args.steps)
     rows.append({"phase": "timing", "site": "collect_step", "syncs": None, "ms": ms})
     print_table(rows)

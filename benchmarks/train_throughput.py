@@ -19,6 +19,7 @@ import statistics
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -70,11 +71,17 @@ def env_frames_per_s(env, steps: int, *, moving: bool = False) -> float:
     return steps * env.batch_size[0] / (time.perf_counter() - t0)
 
 
-def policy_forward_s(parts, *, steps: int, exploration: str = "random") -> float:
-    """Seconds per rollout-policy call on a freshly reset batch, as the Collector calls it:
-    without autograd and with the loop's exploration type (sampled actions)."""
-    td = parts.env.reset()
+@contextmanager
+def collector_mode(exploration: str = "random"):
+    """As the Collector runs the policy: without autograd, with the loop's exploration type."""
     with torch.no_grad(), set_exploration_type(exploration_type(exploration)):
+        yield
+
+
+def policy_forward_s(parts, *, steps: int) -> float:
+    """Seconds per rollout-policy call on a freshly reset batch, in :func:`collector_mode`."""
+    td = parts.env.reset()
+    with collector_mode():
         return time_per_call(lambda: parts.policy(td.clone(False)), device=str(parts.env.device),
                              warmup=2, iters=steps)
 
