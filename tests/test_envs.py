@@ -134,8 +134,11 @@ def test_faults_are_counted_reset_and_truncate():
     td = env.reset()
     start = env._init_qpos.clone()
     env.sim.data.qvel[2, 5] = float("nan")
-    out = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    out = env.step(td.set("action", torch.ones(N, 16)))["next"]  # targets move: the rewind must undo it
     assert out["info", "sim_faults"][:, 0].tolist() == [0, 0, 1, 0]
+    # the reported targets are the ones in force: the faulted world's were rewound with it
+    torch.testing.assert_close(out["joint_target"], env.sim.data.ctrl)
+    torch.testing.assert_close(out["joint_target"][2], start[2, :16])
     assert out["truncated"][2].item() and not out["terminated"][2].item()
     assert env.fault_count.item() == 1
     assert torch.isfinite(env.sim.data.qvel).all()

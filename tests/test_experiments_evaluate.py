@@ -132,6 +132,12 @@ def test_sweep_config_rejects_typos_and_full_preset_sweeps_each_heldout_object()
     assert VideoConfig(**cfg.video).steps == 200
 
 
+def test_evaluation_uses_the_eval_joint_noise_in_both_presets():
+    # DESIGN: joint observation noise 0.02 rad in training, 0.005 at evaluation
+    for preset in ("smoke", "full"):
+        assert _compose(f"preset={preset}").env.joint_noise == 0.005, preset
+
+
 def test_plot_sweep_draws_numeric_and_categorical_levels(tmp_path):
     plt = pyplot("true")
     rows = [{"policy": p, "state": "noisy", "level": lv, "x": x, "success": s}

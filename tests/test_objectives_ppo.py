@@ -96,6 +96,43 @@ def test_adaptive_kl_schedule_rules():
     assert float(opt.param_groups[0]["lr"]) == pytest.approx(1e-2)  # clamped at lr_max
 
 
+def test_loss_kl_is_zero_before_a_step_and_tracks_a_known_policy_shift():
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    torch.manual_seed(0)
+    learner, mb = learner_and_minibatch("cpu", 8192)
+    actor = learner.loss.actor_network
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        actor(mb)  # actions and their log-probabilities from the collecting policy
+    assert float(learner.loss(mb.clone())["kl"]) == pytest.approx(0.0, abs=1e-6)
+    net = actor.module[0].module[0].module  # the skill's nn.Sequential
+    with torch.no_grad():
+        net[-1].bias += 0.1  # every mean moves by 0.1 at std 0.5 (4 dims)
+    out = learner.loss(mb.clone())
+    exact = 4 * 0.1**2 / (2 * 0.5**2)  # KL of two Gaussians that differ in their means only
+    assert float(out["kl"]) == pytest.approx(exact, rel=0.15)
+    assert float(out["kl"]) >= 0
+
+
+def test_adaptive_rate_steps_once_per_epoch_on_the_epochs_mean_kl():
+    learner, mb = learner_and_minibatch("cpu", 64)
+    learner = PPOLearner(learner.loss.actor_network, learner.loss.critic_network.critic,  # unwrap value norm
+                         config=PPOConfig(minibatch_size=16, epochs=3), frames_per_batch=64, device="cpu")
+    seen, fed = [], []
+    step, schedule_step = learner.minibatch_step, learner.schedule.step
+    learner.minibatch_step = lambda m: seen.append(step(m)["kl"]) or {"kl": seen[-1]}
+    learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
+    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64]).reshape(8, 8)
+    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool))
+    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool))
+    batch.set(("next", "reward"), torch.zeros(8, 8, 1))
+    batch.set(("next", "obs"), torch.randn(8, 8, 8))
+    learner.update(batch)
+    assert len(seen) == 12 and len(fed) == 3  # 3 epochs of 4 minibatches
+    for epoch in range(3):
+        torch.testing.assert_close(fed[epoch], torch.stack(seen[4 * epoch:4 * epoch + 4]).mean())
+
+
 @pytest.mark.parametrize("exact", [True, False])
 def test_exact_resume_resets_each_segment_and_the_other_mode_runs_through(tmp_path, exact):
     cfg = PPOConfig(lr=1e-3, epochs=1, minibatch_size=32, adaptive_kl=False)

@@ -159,6 +159,8 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         self.fault_count.add_(faults.sum())
         # Never continue on a broken state: put faulted worlds back to their episode start.
         sim.reset_worlds(faults, self._init_qpos, self._init_qpos[:, :16])
+        # the rewind set their PD targets to the start pose: report (and step from) those
+        self._target.copy_(torch.where(faults[:, None], self._init_qpos[:, :16], self._target))
         pos, _ = sim.object_pose()
         off = (pos[:, :2] - self.hand_centre[:2]).norm(dim=-1)
         start_z = self._init_qpos[:, self.scene.object_qpos + 2]

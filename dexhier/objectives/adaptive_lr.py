@@ -8,8 +8,8 @@ import torch
 class AdaptiveKLLearningRate:
     """Keeps the learning rate of an optimizer in step with the measured policy KL.
 
-    The rate stays a 0-d tensor on the optimizer's device, so adapting it after every
-    minibatch needs no host synchronisation.
+    The rate stays a 0-d tensor on the optimizer's device, so adapting it needs no host
+    synchronisation (``PPOLearner`` steps it once per epoch, as HORA does).
 
     Args:
         optimizer: its param groups get ``lr`` set (as a tensor) at every :meth:`step`.

@@ -1,4 +1,5 @@
-"""Skill distillation (HORA's stage 2, DAgger style): the student regresses the teacher's z.
+"""Skill distillation (HORA's stage 2, DAgger style): the student regresses the teacher's z
+and its action.
 
 Data comes from rollouts of the *student* (its own state distribution); the frozen teacher
 labels every collected step. Loss on a flattened minibatch of steps:
@@ -27,14 +28,16 @@ class DistillConfig:
 
     Args:
         lr: Adam learning rate (HORA: 3e-4).
-        action_coeff: weight of the action-imitation term (0 = latent only, as HORA).
+        action_coeff: weight of the action-imitation term (> 0). HORA's stage 2 regresses z
+            alone because its student reuses the teacher's policy head; the student skill here
+            computes its action with its own head, which only this term trains.
         epochs: passes over each collected batch.
         minibatch_size: steps per gradient step (must divide the batch).
         max_grad_norm: gradient clip.
     """
 
     lr: float = 3e-4
-    action_coeff: float = 0.0
+    action_coeff: float = 1.0
     epochs: int = 1
     minibatch_size: int = 32768
     max_grad_norm: float = 1.0
@@ -42,8 +45,11 @@ class DistillConfig:
     def __post_init__(self) -> None:
         if self.lr <= 0 or self.max_grad_norm <= 0:
             raise ValueError(f"DistillConfig.lr and max_grad_norm must be > 0, got {self.lr}, {self.max_grad_norm}")
-        if self.action_coeff < 0:
-            raise ValueError(f"DistillConfig.action_coeff must be >= 0, got {self.action_coeff}")
+        if self.action_coeff <= 0:
+            raise ValueError(
+                f"DistillConfig.action_coeff must be > 0, got {self.action_coeff}: the student's action head "
+                "learns only from the action term, and the rollouts (and the planner later) run that action; "
+                "use e.g. distill.action_coeff=1.0")
         if self.epochs < 1 or self.minibatch_size < 1:
             raise ValueError("DistillConfig.epochs and minibatch_size must be >= 1")
 

@@ -10,7 +10,9 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
 3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
    ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads),
    per-minibatch advantage standardisation, clipped value loss, global gradient clipping and,
-   optionally, HORA's adaptive-KL rate.
+   optionally, HORA's adaptive-KL rate, stepped once per epoch on the epoch's mean ``"kl"``
+   (``SyncFreeClipPPOLoss``; HORA measures its KL against the previous epoch's policy,
+   here it is against the collecting one).
 
 With ``config.cuda_graph`` the minibatch step is captured once (``tensordict.nn.CudaGraphModule``,
 after one eager warm-up step) and replayed: the step is a few hundred small kernels whose
@@ -42,7 +44,7 @@ from dexhier.objectives.value_norm import (
     RunningMeanStd,
 )
 
-_LOGGED = ("kl_approx", "clip_fraction", "entropy", "explained_variance")
+_LOGGED = ("kl", "kl_approx", "clip_fraction", "entropy", "explained_variance")
 
 
 def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, config: PPOConfig, *,
@@ -131,9 +133,15 @@ class PPOLearner:
         sums: dict[str, torch.Tensor] = {}
         steps = self.config.epochs * self.minibatches_per_epoch
         step = self._graph_step() if self.config.cuda_graph else self.minibatch_step
-        for _ in range(steps):
-            for k, v in step(self.buffer.sample()).items():
-                sums[k] = sums.get(k, 0.0) + v
+        for _ in range(self.config.epochs):
+            epoch_kl = 0.0
+            for _ in range(self.minibatches_per_epoch):
+                row = step(self.buffer.sample())
+                epoch_kl = epoch_kl + row["kl"]
+                for k, v in row.items():
+                    sums[k] = sums.get(k, 0.0) + v
+            if self.schedule is not None:  # HORA adapts once per epoch, on the epoch's mean KL
+                self.schedule.step(epoch_kl / self.minibatches_per_epoch)
         metrics = {k: v / steps for k, v in sums.items()}
         metrics["lr"] = self.schedule.lr.clone() if self.schedule is not None else torch.tensor(self.config.lr)
         metrics["advantage_std"] = batch.get("advantage").std()
@@ -153,8 +161,6 @@ class PPOLearner:
         total.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.config.max_grad_norm)
         self.optimizer.step()
-        if self.schedule is not None:
-            self.schedule.step(out.get("kl_approx"))
         row = {**{k: v.detach() for k, v in losses.items()}, "grad_norm": grad_norm.detach()}
         row.update({k: out.get(k).detach() for k in _LOGGED if k in out.keys()})
         return row

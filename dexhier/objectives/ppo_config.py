@@ -11,8 +11,8 @@ class PPOConfig:
 
     Args:
         lr: initial Adam learning rate.
-        adaptive_kl: adapt the learning rate to ``target_kl`` (HORA's schedule, see
-            ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
+        adaptive_kl: adapt the learning rate to ``target_kl`` after every epoch (HORA's
+            schedule, see ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
         target_kl: the KL the schedule aims for.
         lr_min / lr_max: bounds of the adapted learning rate.
         epochs: passes over each collected batch.
@@ -26,7 +26,7 @@ class PPOConfig:
         normalize_advantage: standardise advantages per minibatch.
         normalize_value: learn the value in running-normalised return units.
         value_norm_momentum: update rate of the return statistics (0 < m ≤ 1).
-        cuda_graph: replay each minibatch step (loss, backward, clipping, Adam, the rate) as
+        cuda_graph: replay each minibatch step (loss, backward, clipping, Adam) as
             one captured CUDA graph instead of launching its few hundred kernels from Python;
             CUDA only. The update is host-bound without it (see ``PPOLearner``).
     """

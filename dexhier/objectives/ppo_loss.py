@@ -55,6 +55,18 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
             del self._buffers["clip_value"]
             self.clip_value = threshold
 
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """TorchRL's outputs plus ``"kl"``: mean(r − 1 − log r) over the minibatch, r = π/π_old.
+
+        TorchRL's ``"kl_approx"`` is mean(−log r), whose per-minibatch value can be negative and
+        is exactly 0 on the first minibatch after a collection. ``"kl"`` estimates the same
+        KL(π_old ‖ π) without bias and is never negative, so the adaptive rate can follow it.
+        It is built from TorchRL's own means (mean r is ``"mean_ratio"``): no extra pass.
+        """
+        out = super().forward(tensordict)
+        out.set("kl", (out.get("mean_ratio") - 1.0 + out.get("kl_approx")).clamp_min(0.0))
+        return out
+
     def load_state_dict(self, state_dict, *args, **kwargs):
         # State dicts of TorchRL's loss (and older checkpoints here) hold the threshold as a buffer.
         return super().load_state_dict({k: v for k, v in state_dict.items() if k != "clip_value"}, *args, **kwargs)

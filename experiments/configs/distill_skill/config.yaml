@@ -68,7 +68,7 @@ model:
 
 distill:
   lr: 3.0e-4
-  action_coeff: 0.0
+  action_coeff: 1.0         # > 0: the student's own action head learns only from this term
   epochs: 1
   minibatch_size: 32768
   max_grad_norm: 1.0

@@ -60,7 +60,7 @@ env:
   num_worlds: 4
   episode_length: 400
   grasp_cache: default
-  joint_noise: 0.02
+  joint_noise: 0.005        # DESIGN: 0.02 rad in training, 0.005 at evaluation
   object_pos_noise: 0.005   # sigma_p (m), the paper's stage 1
   object_rot_noise: 0.05    # sigma_r (rad)
   goal: so3                 # so3 | single | multi
