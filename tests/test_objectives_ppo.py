@@ -114,6 +114,33 @@ def test_loss_kl_is_zero_before_a_step_and_tracks_a_known_policy_shift():
     assert float(out["kl"]) >= 0
 
 
+def test_critic_loss_weighs_the_squared_error_as_hora():
+    learner, mb = learner_and_minibatch("cpu", 256, normalize_value=False, clip_value=False, critic_coeff=4.0)
+    out = learner.loss(mb.clone())
+    value = learner.loss.critic_network(mb.clone()).get("state_value")
+    expected = 0.5 * 4.0 * (value - mb.get("value_target")).pow(2).mean()  # HORA: a + 0.5·c·coef + ...
+    torch.testing.assert_close(out["loss_critic"], expected)
+
+
+def test_bounds_loss_penalises_only_means_beyond_the_bound():
+    learner, mb = learner_and_minibatch("cpu", 256)
+    assert learner.config.bounds_coeff == 1e-4  # HORA's
+    actor = learner.loss.actor_network
+    net = actor.module[0].module[0].module
+    with torch.no_grad():
+        net[-1].weight.mul_(0.1)  # means close to the bias
+        net[-1].bias.copy_(torch.tensor([0.0, 0.0, 2.0, -3.0]))  # two dims beyond ±1.1
+    loc = net(mb.get("obs"))
+    expected = 1e-4 * (loc.abs() - 1.1).clamp_min(0).pow(2).sum(-1).mean()
+    assert (loc[:, :2].abs() < 1.1).all()  # the first two dims alone would cost nothing
+    out = learner.loss(mb.clone())
+    torch.testing.assert_close(out["loss_bounds"], expected)
+    net.zero_grad()
+    out["loss_bounds"].backward()
+    grad = net[-1].bias.grad
+    assert grad[0] == 0 and grad[1] == 0 and grad[2] > 0 and grad[3] < 0  # pushes 2 down, -3 up
+
+
 def test_adaptive_rate_steps_once_per_epoch_on_the_epochs_mean_kl():
     learner, mb = learner_and_minibatch("cpu", 64)
     learner = PPOLearner(learner.loss.actor_network, learner.loss.critic_network.critic,  # unwrap value norm

@@ -55,10 +55,13 @@ def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, con
     """
     loss = loss_class(
         actor, critic, clip_epsilon=config.clip_epsilon, entropy_bonus=config.uses_entropy,
-        entropy_coeff=config.entropy_coeff if config.uses_entropy else None, critic_coeff=config.critic_coeff,
+        entropy_coeff=config.entropy_coeff if config.uses_entropy else None,
+        critic_coeff=0.5 * config.critic_coeff,  # HORA's 0.5·coeff·(v − R)²; TorchRL's "l2" has no ½
         loss_critic_type="l2", normalize_advantage=config.normalize_advantage,
         clip_value=config.clip_epsilon if config.clip_value else None,
         functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
+        # HORA's bounds loss is ours alone (TorchRL's class, for comparisons, has none)
+        **({"bounds_coeff": config.bounds_coeff} if issubclass(loss_class, SyncFreeClipPPOLoss) else {}),
     )  # fmt: skip
     if normalized_value:
         loss.set_keys(value=NORM_VALUE, value_target=NORM_TARGET)

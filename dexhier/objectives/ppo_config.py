@@ -20,8 +20,11 @@ class PPOConfig:
         gamma / lmbda: discount and GAE λ.
         clip_epsilon: PPO ratio clip.
         clip_value: clip the value update around the old value (HORA: yes, by ``clip_epsilon``).
-        critic_coeff: weight of the value loss (HORA: 4).
+        critic_coeff: weight of the value loss, as HORA writes it: the loss adds
+            0.5 · critic_coeff · mean of the (clipped) squared value error (HORA: 4).
         entropy_coeff: one float, or per-head weights (composite actors) keyed by entropy key.
+        bounds_coeff: weight of the penalty on Gaussian means outside ±1.1 (HORA: 1e-4; 0: off;
+            see ``ppo_loss``).
         max_grad_norm: global gradient-norm clip.
         normalize_advantage: standardise advantages per minibatch.
         normalize_value: learn the value in running-normalised return units.
@@ -44,6 +47,7 @@ class PPOConfig:
     clip_value: bool = True
     critic_coeff: float = 4.0
     entropy_coeff: float | dict = 0.0
+    bounds_coeff: float = 1e-4
     max_grad_norm: float = 1.0
     normalize_advantage: bool = True
     normalize_value: bool = True
@@ -61,6 +65,8 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.epochs and minibatch_size must be >= 1, got {self.epochs}, {self.minibatch_size}")
         if not (0 < self.gamma <= 1 and 0 <= self.lmbda <= 1):
             raise ValueError(f"PPOConfig needs 0 < gamma <= 1 and 0 <= lmbda <= 1, got {self.gamma}, {self.lmbda}")
+        if self.bounds_coeff < 0:
+            raise ValueError(f"PPOConfig.bounds_coeff must be >= 0, got {self.bounds_coeff}")
         if self.critic_coeff < 0:
             raise ValueError(f"PPOConfig.critic_coeff must be >= 0, got {self.critic_coeff}")
         if self.value_norm_momentum > 1:

@@ -15,6 +15,13 @@ entropies are used as they are (a Categorical's and a Normal's are finite wherev
 network's outputs are), and the weights multiply as Python floats. Distributions without an
 analytic entropy keep TorchRL's sampled estimate.
 
+Two outputs are added (HORA's, which TorchRL lacks): ``"kl"``, a non-negative KL estimate for
+the adaptive rate (see :meth:`SyncFreeClipPPOLoss.forward`), and, with ``bounds_coeff > 0``,
+``"loss_bounds"``: ``bounds_coeff · mean Σ relu(|μ| − bound)²`` over the means μ of the
+Gaussian heads, which keeps unbounded means near the env's [-1, 1] action box. (HORA's own
+code clamps both sides with ``clamp_max``, so it pulls every mean towards +1.1; this is the
+one-sided penalty that code intends.)
+
 Example:
     >>> import torch
     >>> from torch import nn
@@ -43,12 +50,33 @@ def _entropy_key(name):
     return name + "_entropy" if isinstance(name, str) else (*name[:-1], name[-1] + "_entropy")
 
 
+def bounds_penalty(dist: torch.distributions.Distribution, bound: float) -> torch.Tensor:
+    """mean over the batch of Σ relu(|μ| − bound)² over the means of ``dist``'s Gaussian heads
+    (a composite's categorical heads have no mean to bound)."""
+    heads = dist.dists.values() if isinstance(dist, CompositeDistribution) else [dist]
+    total = None
+    for head in heads:
+        base = head.base_dist if isinstance(head, torch.distributions.Independent) else head
+        if not isinstance(base, torch.distributions.Normal):
+            continue
+        term = (head.mean.abs() - bound).clamp_min(0.0).pow(2).sum(-1).mean()
+        total = term if total is None else total + term
+    if total is None:
+        raise TypeError(f"bounds_coeff > 0 needs a Gaussian action head; {type(dist).__name__} has none")
+    return total
+
+
 class SyncFreeClipPPOLoss(ClipPPOLoss):
     """``ClipPPOLoss`` (same arguments, keys and outputs) whose forward reads no tensor back
     to the host; see the module docstring for what differs and why."""
 
-    def __init__(self, *args, clip_value: bool | float | None = None, **kwargs) -> None:
+    def __init__(self, *args, clip_value: bool | float | None = None, bounds_coeff: float = 0.0,
+                 bounds: float = 1.1, **kwargs) -> None:
+        if bounds_coeff < 0 or bounds <= 0:
+            raise ValueError(f"bounds_coeff must be >= 0 and bounds > 0, got {bounds_coeff}, {bounds}")
         super().__init__(*args, clip_value=clip_value, **kwargs)
+        self.bounds_coeff, self.bounds = float(bounds_coeff), float(bounds)
+        self._bounds_loss: torch.Tensor | None = None
         if self.clip_value is not None:
             # the given float as is (the buffer holds it rounded to float32); True: clip_epsilon
             threshold = float(self.clip_value) if isinstance(clip_value, bool) else float(clip_value)
@@ -63,9 +91,19 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
         KL(π_old ‖ π) without bias and is never negative, so the adaptive rate can follow it.
         It is built from TorchRL's own means (mean r is ``"mean_ratio"``): no extra pass.
         """
+        self._bounds_loss = None
         out = super().forward(tensordict)
         out.set("kl", (out.get("mean_ratio") - 1.0 + out.get("kl_approx")).clamp_min(0.0))
+        if self._bounds_loss is not None:  # set by _log_weight, which holds this call's distribution
+            out.set("loss_bounds", self._bounds_loss)
+            self._bounds_loss = None
         return out
+
+    def _log_weight(self, tensordict, adv_shape):
+        result = super()._log_weight(tensordict, adv_shape)
+        if self.bounds_coeff > 0:
+            self._bounds_loss = self.bounds_coeff * bounds_penalty(result[1], self.bounds)
+        return result
 
     def load_state_dict(self, state_dict, *args, **kwargs):
         # State dicts of TorchRL's loss (and older checkpoints here) hold the threshold as a buffer.

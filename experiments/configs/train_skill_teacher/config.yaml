@@ -71,6 +71,7 @@ ppo:
   clip_epsilon: 0.2
   clip_value: true
   critic_coeff: 4.0
+  bounds_coeff: 1.0e-4      # HORA: means of the Gaussian head beyond ±1.1 are penalised
   entropy_coeff: 0.0
   max_grad_norm: 1.0
   normalize_advantage: true
