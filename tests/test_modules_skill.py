@@ -39,7 +39,7 @@ def test_teacher_shapes_and_critic(batch):
 
 def test_teacher_uses_only_last_history_steps():
     td = synthetic_obs(4)
-    skill = make_teacher_skill(TeacherConfig())
+    skill = make_teacher_skill(TeacherConfig()).eval()  # frozen input statistics
     a = skill(td.clone())["skill", "action"]
     td["history", "joint_pos"][:, :-3] += 100.0  # older than the 3-step window
     assert torch.allclose(skill(td.clone())["skill", "action"], a)

@@ -8,8 +8,9 @@ Keys (batch ``[B]``; ``N`` = ``history_steps``, default 3):
 * out: ``("skill", "action")`` [B, 16] (deterministic action, unbounded; the env clamps),
   ``("skill", "z")`` [B, 8] (extrinsics latent in [-1, 1]).
 
-Joint positions are expected scaled to [-1, 1] by the joint limits and normalised by running
-statistics (env transforms such as ``VecNormV2``), as in HORA. Use
+Joint positions are expected scaled to [-1, 1] by the joint limits (the env stack does it); the
+actor and the critic then normalise their proprioception by running statistics, clipped to ±5
+(``RunningObsNorm``, learnt in the PPO update only), as HORA does. Use
 ``skill_ppo.make_skill_ppo_actor`` to train it with PPO and ``make_teacher_critic`` for the
 value.
 
@@ -36,6 +37,7 @@ from torchrl.modules import ValueOperator
 from dexhier.modules import keys
 from dexhier.modules.history import flat_last_steps
 from dexhier.modules.networks import build_mlp, check_activation, check_widths
+from dexhier.modules.obs_norm import RunningObsNorm
 
 
 @dataclass
@@ -51,6 +53,7 @@ class TeacherConfig:
         extrinsics_hidden: hidden widths of the privileged-info MLP (then ``latent_dim``, tanh).
         actor_hidden: hidden widths of the actor (and critic) MLP.
         activation: hidden activation name.
+        normalize_obs: normalise the proprioception by running statistics (HORA: yes).
     """
 
     num_joints: int = 16
@@ -60,6 +63,7 @@ class TeacherConfig:
     extrinsics_hidden: tuple[int, ...] = (256, 128)
     actor_hidden: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
+    normalize_obs: bool = True
 
     def __post_init__(self):
         for name in ("num_joints", "history_steps", "priv_dim", "latent_dim"):
@@ -79,6 +83,15 @@ class TeacherConfig:
         return self.proprio_dim + 3 + self.latent_dim
 
 
+def _proprio_norm(config: TeacherConfig) -> nn.Module:
+    return RunningObsNorm(config.proprio_dim) if config.normalize_obs else nn.Identity()
+
+
+def _proprio(config: TeacherConfig, joint_pos_hist, joint_target_hist) -> torch.Tensor:
+    steps = config.history_steps
+    return torch.cat([flat_last_steps(joint_pos_hist, steps), flat_last_steps(joint_target_hist, steps)], -1)
+
+
 class TeacherSkillNet(nn.Module):
     """Tensor-level teacher network; ``forward`` returns ``(action [B,16], z [B,8])``.
 
@@ -96,12 +109,10 @@ class TeacherSkillNet(nn.Module):
         self.actor = build_mlp(
             config.policy_in_dim, config.actor_hidden, config.num_joints, activation=config.activation
         )
+        self.obs_norm = _proprio_norm(config)
 
     def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
-        steps = self.config.history_steps
-        proprio = torch.cat(
-            [flat_last_steps(joint_pos_hist, steps), flat_last_steps(joint_target_hist, steps)], -1
-        )
+        proprio = self.obs_norm(_proprio(self.config, joint_pos_hist, joint_target_hist))
         z = self.extrinsics(priv_info)
         return self.actor(torch.cat([proprio, rot_axis, z], dim=-1)), z
 
@@ -130,11 +141,11 @@ class _TeacherValueNet(nn.Module):
         self.config = config
         in_dim = config.proprio_dim + 3 + config.priv_dim
         self.mlp = build_mlp(in_dim, config.actor_hidden, 1, activation=config.activation)
+        self.obs_norm = _proprio_norm(config)  # its own statistics of the same inputs as the actor's
 
     def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
-        steps = self.config.history_steps
-        proprio = [flat_last_steps(joint_pos_hist, steps), flat_last_steps(joint_target_hist, steps)]
-        return self.mlp(torch.cat([*proprio, rot_axis, priv_info], dim=-1))
+        proprio = self.obs_norm(_proprio(self.config, joint_pos_hist, joint_target_hist))
+        return self.mlp(torch.cat([proprio, rot_axis, priv_info], dim=-1))
 
 
 def make_teacher_critic(config: TeacherConfig | None = None) -> ValueOperator:

@@ -56,6 +56,7 @@ model:
     extrinsics_hidden: [256, 128]
     actor_hidden: [512, 256, 128]
     activation: elu
+    normalize_obs: true     # running mean/std of the proprioception, clipped to ±5 (HORA)
     init_std: 1.0
 
 ppo:
