@@ -194,6 +194,7 @@ def test_export_gives_the_same_action():
     td["history", "prev_plan", "axis"] = torch.randint(0, 7, (4, 6))
     td["history", "prev_plan", "residual"] = torch.randn(4, 6, 16)
     td["prev_skill", "z"] = torch.randn(4, 8)
+    td["is_init"] = torch.zeros(4, 1, dtype=torch.bool)
     deploy = DeployablePolicy(policy)
     args = [td.get(k) for k in deploy.input_keys]
     program = export_policy(policy, td.clone())
@@ -246,6 +247,35 @@ def test_hierarchy_with_estimator_runs():
     )  # fmt: skip
     out = policy(synthetic_obs(5))
     assert out["action"].shape == (5, 16) and ("next", "estimate", "features") in out.keys(True)
+
+
+def test_deployed_loop_feeds_back_every_window_and_starts_from_is_init():
+    torch.manual_seed(0)
+    cfg = PlannerConfig(**SMALL)
+    est = StateEstimator(EstimatorConfig(d_model=32, num_layers=1, ff_dim=64))
+    policy = HierarchicalPolicy(make_planner_actor(cfg), StudentSkill(StudentConfig()), config=cfg,
+                                state_source=PlannerStateSource(source="estimate"), estimator=est)  # fmt: skip
+    deploy = DeployablePolicy(policy)
+    fed_back = [k[1:] if len(k) > 2 else k[1] for k in deploy.output_keys[2:]]
+    state = [k for k in deploy.input_keys if k in fed_back]
+    # every recurrent input comes back as an output (estimator and student windows included)
+    assert set(fed_back) == set(state) and {("history", "depth_embedding"), ("history", "estimate", "pose")} <= set(state)
+    # first step: placeholder zeros everywhere the state goes, is_init set
+    obs = synthetic_obs(3)
+    ref = policy(obs.clone().set("is_init", torch.ones(3, 1, dtype=torch.bool)))
+    args = []
+    for k in deploy.input_keys:
+        if k == "is_init":
+            args.append(torch.ones(3, 1, dtype=torch.bool))
+        elif k in state:
+            args.append(torch.zeros_like(ref.get(("next", *k) if isinstance(k, tuple) else ("next", k))))
+        else:
+            args.append(obs.get(k))
+    out = dict(zip(deploy.output_keys, deploy(*args), strict=True))
+    poses = out["next", "history", "estimate", "pose"]
+    torch.testing.assert_close(poses[:, -1, 3:].norm(dim=-1), torch.ones(3))  # a pose, not the zero placeholder
+    torch.testing.assert_close(poses, ref["next", "history", "estimate", "pose"])
+    torch.testing.assert_close(out["action"], ref["action"])
 
 
 def test_heuristic_planner_picks_reducing_axis_and_stops():

@@ -3,9 +3,12 @@
 :class:`DeployablePolicy` wraps a :class:`~dexhier.modules.hierarchical.HierarchicalPolicy`:
 ``forward(*inputs)`` takes one tensor per key of ``input_keys`` (in that order), runs the
 hierarchy with the planner's mode (argmax axis, mean residual) and returns one tensor per key
-of ``output_keys``: ``"action"`` [B, 16], ``("plan", "axis")`` [B], then the recurrent windows
-for the next step (``("next", ...)`` keys), which the 20 Hz control loop feeds back as the
-corresponding inputs.
+of ``output_keys``: ``"action"`` [B, 16], ``("plan", "axis")`` [B], then every recurrent window
+for the next step (the ``("next", ...)`` keys of the planner, the skill and the estimator),
+which the 20 Hz control loop feeds back as the corresponding inputs. The last input is
+``"is_init"`` [B, 1] (bool): True on an episode's first step, where every window is rebuilt
+from the current observation (STOP axes, zero residuals and z, the observed pose for the
+estimator, the current depth embedding), so the loop may pass any placeholder state there.
 
 Example:
     >>> import torch
@@ -15,8 +18,8 @@ Example:
     >>> from dexhier.modules.skill_teacher import make_teacher_skill
     >>> cfg = PlannerConfig(inputs="quat_diff")
     >>> deploy = DeployablePolicy(HierarchicalPolicy(make_planner_actor(cfg), make_teacher_skill(), config=cfg))
-    >>> deploy.input_keys[:2]
-    [('history', 'object_pos_obs'), ('history', 'object_quat_obs')]
+    >>> deploy.input_keys[:2], deploy.input_keys[-1]
+    ([('history', 'object_pos_obs'), ('history', 'object_quat_obs')], 'is_init')
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from dexhier.modules import keys
 from dexhier.modules.hierarchical import HierarchicalPolicy
+from dexhier.modules.recurrent import IS_INIT
 
 # Keys the hierarchy computes itself; never deployment inputs.
 _INTERNAL_KEYS = {keys.ROT_AXIS, keys.PLAN_OBS, "params"}
@@ -43,19 +47,24 @@ class DeployablePolicy(nn.Module):
     def __init__(self, policy: HierarchicalPolicy):
         super().__init__()
         self.policy = policy.eval()
-        self.input_keys = self._leaf_inputs(policy)
-        self.output_keys = [keys.ACTION, keys.PLAN_AXIS] + [k for k in policy.out_keys if k[0] == "next"]
+        recurrent = self._recurrent_keys(policy)
+        self.input_keys = self._leaf_inputs(policy, recurrent)
+        self.output_keys = [keys.ACTION, keys.PLAN_AXIS, *recurrent]
 
     @staticmethod
-    def _leaf_inputs(policy: HierarchicalPolicy) -> list:
+    def _recurrent_keys(policy: HierarchicalPolicy) -> list:
+        """Every ``("next", ...)`` window the hierarchy, its skill and its estimator write."""
+        parts = [policy, policy.skill, *([policy.estimator] if policy.estimator is not None else [])]
+        return list(dict.fromkeys(k for m in parts for k in m.out_keys if isinstance(k, tuple) and k[0] == "next"))
+
+    @staticmethod
+    def _leaf_inputs(policy: HierarchicalPolicy, recurrent: list) -> list:
         produced = {keys.history_key(k) for k in (keys.PLANNER_OBJECT_POS, keys.PLANNER_OBJECT_QUAT)}
         produced |= set(policy.estimator.out_keys) if policy.estimator is not None else set()
         inputs = [k for k in policy.in_keys if k not in _INTERNAL_KEYS and k not in produced]
         # The recurrent windows are inputs too (fed back from the previous step's outputs).
-        state = [k[1:] if len(k) > 2 else k[1] for k in policy.out_keys if k[0] == "next"]
-        if policy.estimator is not None:
-            state += [k[1:] if len(k) > 2 else k[1] for k in policy.estimator.out_keys if k[0] == "next"]
-        return list(dict.fromkeys(inputs + [k for k in state if k not in inputs]))
+        state = [k[1:] if len(k) > 2 else k[1] for k in recurrent]
+        return list(dict.fromkeys(inputs + [k for k in state if k not in inputs] + [IS_INIT]))
 
     def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, ...]:
         td = TensorDict(dict(zip(self.input_keys, inputs, strict=True)), batch_size=inputs[0].shape[:1])
