@@ -190,3 +190,12 @@ def test_reorient_reward_success_and_noise():
     noise = quat_distance(nxt["object_quat"], nxt["object_quat_obs"])
     assert (noise > 0).all() and noise.mean() < 0.3
     assert ((nxt["object_pos"] - nxt["object_pos_obs"]).abs().max() < 0.05)
+    # a faulted world is rewound to its start: that pose is no success, even within the threshold
+    td = env.reset()
+    i = int(torch.nonzero(td["goal_distance"][:, 0] < 3.0)[0])  # a world whose start is a "success"
+    env.sim.data.qvel[i, 0] = float("nan")
+    out = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    assert out["info", "sim_faults"][i, 0] == 1 and out["goal_distance"][i, 0] < 3.0
+    assert not out["success"][i].item()
+    others = torch.arange(N) != i
+    assert torch.equal(out["success"][others, 0], out["goal_distance"][others, 0] < 3.0)

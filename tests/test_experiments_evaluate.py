@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
-from stages.evaluation import write_stage_table  # noqa: E402
+from stages.evaluation import METRICS, episode_figures, write_stage_table  # noqa: E402
 from stages.plots import plot_sweep, pyplot  # noqa: E402
 from stages.stage2 import EstimateFedActor, PlannerStateHeuristic  # noqa: E402
 from stages.sweeps import (  # noqa: E402
@@ -130,6 +130,30 @@ def test_sweep_config_rejects_typos_and_full_preset_sweeps_each_heldout_object()
     groups = sweeps_config(cfg.sweeps).objects.groups
     assert groups["heldout"] == HELDOUT_OBJECTS and all(groups[o] == (o,) for o in HELDOUT_OBJECTS)
     assert VideoConfig(**cfg.video).steps == 200
+
+
+def test_figures_count_each_worlds_first_episode_only():
+    # world 0 drops at step 2 and its next episode succeeds at step 4; world 1 succeeds at
+    # step 1; world 2 faults at step 3 (rewound near its goal); world 3 never succeeds
+    n, t = 4, 6
+    done = torch.zeros(n, t, 1, dtype=torch.bool)
+    success = torch.zeros(n, t, 1, dtype=torch.bool)
+    faults = torch.zeros(n, t, 1, dtype=torch.long)
+    dist = torch.linspace(1.0, 2.0, n * t).reshape(n, t, 1)
+    done[0, 2], success[0, 4] = True, True
+    success[1, 1] = True
+    done[2, 3], faults[2, 3], success[2, 3] = True, 1, True
+    metric = torch.ones(n, t, 1)
+    metric[2, 3] = 100.0  # computed from a broken state
+    metric[0, 3:] = 50.0  # another episode's
+    nxt = TensorDict({"done": done, "success": success, "goal_distance": dist,
+                      ("info", "sim_faults"): faults, **{("info", m): metric for m in METRICS}}, [n, t])
+    row = episode_figures(nxt)
+    assert row["success"] == 0.25  # world 1 only
+    assert row["sim_faults"] == 1
+    expected = torch.stack([dist[0, 2], dist[1, 5], dist[2, 3], dist[3, 5]]).mean()
+    assert row["final_distance"] == pytest.approx(float(expected))
+    assert all(row[m] == pytest.approx(1.0) for m in METRICS)
 
 
 def test_evaluation_uses_the_eval_joint_noise_in_both_presets():

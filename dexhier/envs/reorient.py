@@ -130,13 +130,14 @@ class ReorientEnv(InHandEnv):
         cfg = self.config
         _, quat = self.sim.object_pose()
         self._distance.copy_(quat_distance(quat, self._goal))
-        success = self._distance < cfg.success_threshold
+        # a faulted world was rewound to its start pose: no success can come from that pose
+        success = (self._distance < cfg.success_threshold) & ~self._faults
         self._success.copy_(success)
         terms = torch.stack([1.0 / (self._distance + cfg.reward_eps), cfg.success_bonus * success.float()], -1)
         self._terms.copy_(terms)
         self._reward.copy_(terms.sum(-1))
         if cfg.terminate_on_success:
-            self._terminated.logical_or_(success & ~self._faults)
+            self._terminated.logical_or_(success)
 
     def _task_obs(self) -> dict[str, torch.Tensor]:
         return {"goal_quat": self._goal, "goal_distance": self._distance[:, None]}

@@ -3,9 +3,13 @@
 Rows: (policy, protocol, state) with ``state`` "noisy" (stage 1: noisy ground truth) or
 "estimate" (stage 2: the estimator drives the planner; for the heuristic planner and the
 baseline see ``stages.stage2``). Columns: ``success`` (fraction of
-episodes that reached the goal at any step), ``final_distance`` (rad), and the smoothness
-metrics ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel`` (per-step means; the
-paper prints Work and LinVel ×10). One world runs one episode (num_worlds = episodes).
+episodes that reached the goal at any step), ``final_distance`` (rad, at the episode's last
+step), and the smoothness metrics ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``
+(per-step means; the paper prints Work and LinVel ×10). One world runs one episode
+(num_worlds = episodes): its first one. The env resets a world whose object dropped (or
+whose physics faulted) and runs on, and what follows is another episode, so it is left out.
+A faulted episode counts as a failure, its faulted step is left out of the means, and
+``sim_faults`` reports how many there were.
 """
 
 from __future__ import annotations
@@ -33,12 +37,28 @@ def run_episodes(env, policy, steps: int) -> dict[str, float]:
     """One deterministic episode per world; returns the table's figures."""
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         data = env.rollout(steps, policy, break_when_any_done=False)
-    nxt = data.get("next")
-    row = {"success": float(nxt.get("success").any(dim=1).float().mean()),
-           "final_distance": float(nxt.get("goal_distance")[:, -1].mean()),
-           "sim_faults": int(nxt.get(("info", "sim_faults")).sum())}  # fmt: skip
-    row.update({m: float(nxt.get(("info", m)).mean()) for m in METRICS})
+    return episode_figures(data.get("next"))
+
+
+def episode_figures(nxt) -> dict[str, float]:
+    """The table's figures from a rollout's ``"next"`` entries ``[N, T]``: each world's first
+    episode only, faulted steps out of the means (see the module docstring)."""
+    done = _steps(nxt.get("done"))
+    first = (done.cumsum(1) - done.long()) == 0  # [N, T]: no episode end before this step
+    last = first.sum(1) - 1  # the first episode's last step in each world
+    faults = _steps(nxt.get(("info", "sim_faults"))) > 0
+    kept = first & ~faults
+    row = {"success": float((_steps(nxt.get("success")) & kept).any(dim=1).float().mean()),
+           "final_distance": float(_steps(nxt.get("goal_distance")).gather(1, last[:, None]).mean()),
+           "sim_faults": int((faults & first).sum())}  # fmt: skip
+    w = kept.float()
+    row.update({m: float((_steps(nxt.get(("info", m))) * w).sum() / w.sum().clamp_min(1)) for m in METRICS})
     return row
+
+
+def _steps(x: torch.Tensor) -> torch.Tensor:
+    """``[N, T]`` from a rollout entry ``[N, T]`` or ``[N, T, 1]``."""
+    return x.squeeze(-1) if x.dim() == 3 else x
 
 
 def with_goal(env_options: Mapping, protocol: str, episodes: int, **noise) -> dict:
