@@ -1,0 +1,32 @@
+"""The W&B sweep files name real options of the scripts they run (hydra refuses unknown keys)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEPS = sorted((ROOT / "experiments" / "sweeps").glob("*.yaml"))
+
+
+def _first_value(spec: dict):
+    return spec["values"][0] if "values" in spec else spec.get("value", spec.get("min"))
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=lambda p: p.name)
+def test_sweep_parameters_override_the_programs_config(path):
+    sweep = yaml.safe_load(path.read_text())
+    program = ROOT / sweep["program"]
+    assert program.exists(), sweep["program"]
+    assert sweep["metric"]["name"] in ("success", "reward"), "a figure the training loop logs"
+    overrides = [f"{k}={_first_value(v)}" for k, v in sweep["parameters"].items()]
+    with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / program.stem), version_base="1.3"):
+        cfg = compose("config", overrides=["preset=full", *overrides])
+    for key, spec in sweep["parameters"].items():
+        node = cfg
+        for part in key.split("."):
+            node = node[part]
+        assert node == _first_value(spec), key
