@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import yaml
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = sorted((ROOT / "experiments" / "sweeps").glob("*.yaml"))
@@ -18,7 +18,7 @@ def _first_value(spec: dict):
 
 @pytest.mark.parametrize("path", SWEEPS, ids=lambda p: p.name)
 def test_sweep_parameters_override_the_programs_config(path):
-    sweep = yaml.safe_load(path.read_text())
+    sweep = OmegaConf.to_container(OmegaConf.load(path), resolve=False)  # W&B's ${...} stay as text
     program = ROOT / sweep["program"]
     assert program.exists(), sweep["program"]
     assert sweep["metric"]["name"] in ("success", "reward"), "a figure the training loop logs"
