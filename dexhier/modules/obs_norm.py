@@ -8,6 +8,10 @@ update's forward. Rollouts (no autograd), GAE's value pass, evaluation and any f
 minibatches alone. The update is tensor arithmetic, so it reads nothing back to the host and
 can sit inside a captured CUDA graph; the statistics are buffers, saved with the module.
 
+``ObsNormView`` lets a second network (the critic) read one network's statistics without
+learning from its own pass, so a PPO update counts every row once, as HORA's single
+normaliser does.
+
 Example:
     >>> import torch
     >>> norm = RunningObsNorm(2)
@@ -56,7 +60,37 @@ class RunningObsNorm(nn.Module):
         self.var.copy_(self.var * (1 - w) + batch_var * w + delta.square() * w * (1 - w))
         self.count.copy_(total)
 
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        """``x`` normalised by the current statistics, which it leaves unchanged."""
+        return ((x - self.mean) / torch.sqrt(self.var + self.eps)).clamp(-self.clip, self.clip)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.training and torch.is_grad_enabled():
             self.update(x)
-        return ((x - self.mean) / torch.sqrt(self.var + self.eps)).clamp(-self.clip, self.clip)
+        return self.normalize(x)
+
+
+class ObsNormView(nn.Module):
+    """Normalises by another module's :class:`RunningObsNorm` and never updates it.
+
+    Args:
+        source: the normaliser whose statistics are read (its owner updates them).
+
+    Example:
+        >>> import torch
+        >>> norm = RunningObsNorm(1)
+        >>> view = ObsNormView(norm)
+        >>> with torch.enable_grad():
+        ...     _ = view(torch.ones(4, 1))
+        >>> norm.count.item() < 1  # the view learnt nothing
+        True
+    """
+
+    def __init__(self, source: RunningObsNorm) -> None:
+        super().__init__()
+        if not isinstance(source, RunningObsNorm):
+            raise TypeError(f"ObsNormView reads a RunningObsNorm, got {type(source).__name__}")
+        self.source = source
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.source.normalize(x)

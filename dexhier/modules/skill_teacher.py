@@ -37,7 +37,7 @@ from torchrl.modules import ValueOperator
 from dexhier.modules import keys
 from dexhier.modules.history import flat_last_steps
 from dexhier.modules.networks import build_mlp, check_activation, check_widths
-from dexhier.modules.obs_norm import RunningObsNorm
+from dexhier.modules.obs_norm import ObsNormView, RunningObsNorm
 
 
 @dataclass
@@ -136,18 +136,37 @@ def make_teacher_skill(config: TeacherConfig | None = None) -> TensorDictModule:
 
 class _TeacherValueNet(nn.Module):
     # The critic sees the raw privileged info (asymmetric actor-critic) rather than z.
-    def __init__(self, config: TeacherConfig):
+    def __init__(self, config: TeacherConfig, actor_obs_norm: nn.Module | None):
         super().__init__()
         self.config = config
         in_dim = config.proprio_dim + 3 + config.priv_dim
         self.mlp = build_mlp(in_dim, config.actor_hidden, 1, activation=config.activation)
-        self.obs_norm = _proprio_norm(config)  # its own statistics of the same inputs as the actor's
+        if isinstance(actor_obs_norm, RunningObsNorm):
+            # the actor's statistics, learnt in the actor's pass only: one update per row
+            self.obs_norm = ObsNormView(actor_obs_norm)
+        elif actor_obs_norm is None:
+            self.obs_norm = _proprio_norm(config)
+        elif config.normalize_obs:
+            raise TypeError(f"make_teacher_critic: obs_norm must be the actor's RunningObsNorm, "
+                            f"got {type(actor_obs_norm).__name__}")  # fmt: skip
+        else:
+            self.obs_norm = nn.Identity()
 
     def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
         proprio = self.obs_norm(_proprio(self.config, joint_pos_hist, joint_target_hist))
         return self.mlp(torch.cat([proprio, rot_axis, priv_info], dim=-1))
 
 
-def make_teacher_critic(config: TeacherConfig | None = None) -> ValueOperator:
-    """Value network on the teacher's inputs; writes ``"state_value"`` [B, 1]."""
-    return ValueOperator(_TeacherValueNet(config or TeacherConfig()), in_keys=list(TEACHER_IN_KEYS))
+def make_teacher_critic(
+    config: TeacherConfig | None = None, *, obs_norm: nn.Module | None = None
+) -> ValueOperator:
+    """Value network on the teacher's inputs; writes ``"state_value"`` [B, 1].
+
+    Args:
+        config: a :class:`TeacherConfig` (the actor's).
+        obs_norm: the actor's proprioception normaliser (``TeacherSkillNet.obs_norm``). The
+            critic then reads the actor's statistics without updating them, so a PPO update
+            learns each row once. Without it the critic keeps statistics of its own.
+    """
+    cfg = config or TeacherConfig()
+    return ValueOperator(_TeacherValueNet(cfg, obs_norm), in_keys=list(TEACHER_IN_KEYS))

@@ -25,7 +25,7 @@ def build_teacher_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     net_cfg = teacher_config(cfg.model.teacher)
     skill = make_teacher_skill(net_cfg)
     actor = make_skill_ppo_actor(skill, init_std=float(cfg.model.teacher.init_std)).to(device)
-    critic = make_teacher_critic(net_cfg).to(device)
+    critic = make_teacher_critic(net_cfg, obs_norm=skill.module.obs_norm).to(device)
     ppo = dataclass_from(PPOConfig, cfg.ppo)
     learner = PPOLearner(actor, critic, config=ppo, frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon),
                          device=device)  # fmt: skip
