@@ -6,7 +6,12 @@ import pytest
 import torch
 
 from dexhier.modules.obs_norm import ObsNormView, RunningObsNorm
-from dexhier.modules.skill_teacher import TeacherConfig, TeacherSkillNet, make_teacher_critic, make_teacher_skill
+from dexhier.modules.skill_teacher import (
+    TeacherConfig,
+    TeacherSkillNet,
+    make_teacher_critic,
+    make_teacher_skill,
+)
 
 
 def test_statistics_are_those_of_every_row_seen_and_outputs_are_clipped():
