@@ -56,6 +56,8 @@ for g in $groups; do
       run env_grouped python benchmarks/env_throughput.py --device cuda --worlds 16384 --group-candidates --tag grouped --out "$out"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_grouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --out "$out/planner-grouped"
+      # the planner on the cheapest contact setup physics_hull measures the hold rate of
+      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
       run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"  # the policy forward at the target size

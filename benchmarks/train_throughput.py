@@ -103,6 +103,9 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
                         "an A/B for a future config option, off in the stages today")
     p.add_argument("--group-candidates", action="store_true",
                    help="env.scene.group_candidates=true: MuJoCo Warp's narrow phase on type-sorted candidates")
+    p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                   help="an extra hydra override of the stage config (repeatable), e.g. "
+                        "+env.scene.multiccd=false; recorded in the result row")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
 
 
@@ -123,6 +126,7 @@ def stage_config(stage: str, args):
                  f"env.depth={str(args.depth).lower()}"]  # fmt: skip
     if args.group_candidates:
         overrides.append("+env.scene.group_candidates=true")
+    overrides += args.override
     if args.ppo_cuda_graph is not None:
         overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
     if stage == "planner":
@@ -157,7 +161,7 @@ def measure(stage: str, args) -> dict:
     return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),
             "skill_autocast": cfg.skill.get("autocast") if "skill" in cfg else None,
             "tf32": torch.get_float32_matmul_precision() != "highest",
-            "group_candidates": args.group_candidates,
+            "group_candidates": args.group_candidates, "overrides": list(args.override),
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # the same with random actions: separates the physics of a moving hand from the policy's cost

@@ -16,7 +16,8 @@ def _run(script: str, *args: str) -> None:
 
 
 def test_train_throughput_and_update_profile_write_results(tmp_path):
-    _run("train_throughput.py", "--iterations", "1", "--env-steps", "2", "--stages", "teacher", "--out", str(tmp_path))
+    _run("train_throughput.py", "--iterations", "1", "--env-steps", "2", "--stages", "teacher", "--out", str(tmp_path),
+         "--override", "+env.scene.multiccd=false")  # fmt: skip
     (result,) = tmp_path.glob("train_throughput-*.json")
     doc = json.loads(result.read_text())
     row = doc["rows"][0]
@@ -24,6 +25,7 @@ def test_train_throughput_and_update_profile_write_results(tmp_path):
     assert row["stage"] == "teacher" and row["train_frames_per_s"] > 0 and row["env_frames_per_s"] > 0
     assert row["env_moving_frames_per_s"] > 0 and row["policy_forward_ms"] > 0
     assert row["collect_s"] > 0 and row["update_s"] > 0
+    assert row["overrides"] == ["+env.scene.multiccd=false"]
     _run("profile_update.py", "--stage", "planner", "--depth", "--out", str(tmp_path))
     (profile,) = tmp_path.glob("profile_update-planner-*.json")
     doc = json.loads(profile.read_text())
@@ -54,3 +56,24 @@ def test_sync_audit_names_call_sites_outside_torch():
         (torch_file, 30, "_call_impl"),
     ]]  # fmt: skip
     assert call_site(stack, 2) == "torchrl/objectives/ppo.py:20 (forward) < dexhier/objectives/ppo.py:10 (update)"
+
+
+def test_stage_overrides_reach_the_env_and_typos_are_refused():
+    import argparse
+
+    import pytest
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from train_throughput import add_stage_args, stage_config
+
+    from dexhier.objectives.env_factory import make_env_config
+
+    p = argparse.ArgumentParser()
+    add_stage_args(p)
+    args = p.parse_args(["--device", "cpu", "--preset", "smoke", "--num-worlds", "4", "--override",
+                         "+env.scene.hand.self_collision=false"])  # fmt: skip
+    cfg = stage_config("teacher", args)
+    assert make_env_config("rotation", cfg.env, device="cpu", seed=0).scene.hand.self_collision is False
+    args.override = ["+env.scene.hand.selfcollision=false"]
+    with pytest.raises(ValueError, match="self_collision"):
+        make_env_config("rotation", stage_config("teacher", args).env, device="cpu", seed=0)
