@@ -1,7 +1,7 @@
-"""Stage 0b
+"""Stage 0b: distil the teacher skill into the depth student (DAgger on the student's rollouts).
 
     python experiments/distill_skill.py                        # smoke (untrained upstream networks)
-    python experiments/distill_skill.py preset=full  distil the teacher skill into the depth student (DAgger on the student's rollouts).:teacher.checkpoint=runs/train_skill_teacher/latest.pt
+    python experiments/distill_skill.py preset=full teacher.checkpoint=runs/train_skill_teacher/seed0/latest.pt
 """
 
 from __future__ import annotations

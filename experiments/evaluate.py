@@ -7,8 +7,8 @@ Writes results.md/.csv (+ results_stages.md: stage 1 beside stage 2), sweep_<nam
 rollout.gif and curve_<key>.png under ``out_dir``.
 
     python experiments/evaluate.py                                          # smoke (untrained)
-    python experiments/evaluate.py preset=full planner_checkpoint=runs/train_planner/latest.pt \
-        estimator_checkpoint=runs/train_estimator/latest.pt baseline_checkpoint=runs/train_baseline/latest.pt
+    python experiments/evaluate.py preset=full planner_checkpoint=runs/train_planner/seed0/latest.pt \
+        estimator_checkpoint=runs/train_estimator/seed0/latest.pt baseline_checkpoint=runs/train_baseline/seed0/latest.pt
 """
 
 from __future__ import annotations

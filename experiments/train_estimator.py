@@ -1,7 +1,7 @@
-"""Stage 2
+"""Stage 2: train the state estimator on rollouts of the planner driven by its own estimates.
 
     python experiments/train_estimator.py                        # smoke (untrained upstream networks)
-    python experiments/train_estimator.py preset=full  train the state estimator on rollouts of the planner driven by its own estimates.:planner_checkpoint=runs/train_planner/latest.pt
+    python experiments/train_estimator.py preset=full planner_checkpoint=runs/train_planner/seed0/latest.pt
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Stage 1: train the planner over the frozen skill (hierarchical PPO, noisy object state).
 
     python experiments/train_planner.py                                   # smoke (random skill)
-    python experiments/train_planner.py preset=full skill.checkpoint=runs/distill_skill/latest.pt
+    python experiments/train_planner.py preset=full skill.checkpoint=runs/distill_skill/seed0/latest.pt
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Stage 0a: train the privileged rotation-skill teacher with PPO.
 
     python experiments/train_skill_teacher.py                       # smoke preset (CPU)
-    python experiments/train_skill_teacher.py preset=full out_dir=runs/teacher max_minutes=9
-    python experiments/train_skill_teacher.py preset=full resume=auto out_dir=runs/teacher
+    python experiments/train_skill_teacher.py preset=full max_minutes=9     # -> runs/train_skill_teacher/seed0
+    python experiments/train_skill_teacher.py preset=full resume=auto       # continues that run
 """
 
 from __future__ import annotations

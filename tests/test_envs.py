@@ -129,6 +129,29 @@ def test_drop_terminates_and_episode_length_truncates():
     assert out["truncated"][2:].all()
 
 
+def test_staggered_first_episodes_truncate_at_spread_steps_and_repeat_under_a_seed():
+    def truncation_steps(seed: int) -> list[int]:
+        env = RotationEnv(RotationConfig(num_worlds=16, scene=SCENE, episode_length=6, stagger_episodes=True,
+                                         seed=seed))  # fmt: skip
+        td, first = env.reset(), [0] * 16
+        for t in range(1, 7):
+            td = env.step(td.set("action", torch.zeros(16, 16)))["next"]
+            for w in torch.nonzero(td["truncated"][:, 0]).flatten().tolist():
+                first[w] = first[w] or t
+        # a partial (auto-)reset starts the world at step 0: its next episode has the full length
+        mask = td["truncated"].clone()
+        env.reset(td.set("_reset", mask))
+        assert mask.all() and env._steps.eq(0).all()
+        return first
+
+    first = truncation_steps(0)
+    assert all(1 <= t <= 6 for t in first) and len(set(first)) >= 3  # spread over the episode
+    assert truncation_steps(0) == first
+    plain = RotationEnv(RotationConfig(num_worlds=4, scene=SCENE, episode_length=6))
+    plain.reset()
+    assert plain._steps.eq(0).all()  # off by default (evaluation: full first episodes)
+
+
 def test_faults_are_counted_reset_and_truncate():
     env = make_rotation()
     td = env.reset()

@@ -51,6 +51,17 @@ def test_teacher_smoke_logs_rewards_and_checkpoints(runs):
     assert (out / "curve.csv").exists() and (out / "csv").is_dir()
 
 
+def test_a_fresh_run_refuses_a_used_folder_and_a_misfit_resume_names_the_changed_keys(runs):
+    out = runs / "teacher"
+    before = (out / "latest.pt").read_bytes(), (out / "config.yaml").read_text()
+    with pytest.raises(FileExistsError, match="resume=auto"):
+        run_stage(_cfg("train_skill_teacher", out), build_teacher_stage)
+    with pytest.raises(ValueError, match=r"model\.teacher\.actor_hidden: \[64, 64\] -> \[32, 32\]"):
+        run_stage(_cfg("train_skill_teacher", out, "resume=auto", "model.teacher.actor_hidden=[32,32]"),
+                  build_teacher_stage)  # fmt: skip
+    assert ((out / "latest.pt").read_bytes(), (out / "config.yaml").read_text()) == before  # nothing lost
+
+
 def test_distill_from_teacher_checkpoint_lowers_latent_loss(runs):
     out = runs / "distill"
     cfg = _cfg("distill_skill", out, f"teacher.checkpoint={runs / 'teacher' / 'latest.pt'}", "teacher.allow_untrained=false",
@@ -84,6 +95,8 @@ def test_full_presets_compose_and_name_every_section():
     for stage in ("train_skill_teacher", "distill_skill", "train_planner", "train_baseline", "train_estimator"):
         cfg = _cfg(stage, Path("/tmp/unused"), "preset=full")
         assert cfg.device == "cuda" and cfg.env.num_worlds == 16384, stage
+        # each segment resets every world: without the stagger, every batch would hold the same episode phase
+        assert cfg.env.stagger_episodes and cfg.checkpoint_every * cfg.horizon > cfg.env.episode_length, stage
         if "ppo" in cfg:  # measured faster on the GPU; its step is checked free of host reads
             assert cfg.ppo.cuda_graph, stage
 

@@ -219,6 +219,9 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
             self._reset_mask.fill_(True)
         self._apply_reset_options(tensordict)
         self._run_reset()
+        if self.config.stagger_episodes and not (tensordict is not None and "_reset" in tensordict.keys()):
+            # outside the captured reset: its buffers keep their addresses, only the values change
+            self._steps.random_(0, self.config.episode_length, generator=self._gen)
         return self._output().exclude("reward")
 
     def _apply_reset_options(self, tensordict: TensorDict | None) -> None:

@@ -41,6 +41,11 @@ class InHandConfig:
             None to start every episode from ``CANONICAL_POSE`` with the object dropped in
             (used to generate grasps).
         episode_length: control steps before truncation (400 = 20 s at 20 Hz).
+        stagger_episodes: a full reset (every world) starts each world's step counter at a
+            uniform random step in [0, episode_length), so the worlds' first episodes end at
+            different times and a batch of a few steps sees every phase of an episode, not
+            the same one in every world. For training; evaluation leaves it off, so that
+            every first episode has the full length.
         action_scale: targets move by ``action * action_scale`` per step (HORA: 1/24).
         joint_noise: σ of the Gaussian noise on observed joint positions (rad).
         object_pos_noise / object_rot_noise: σ of the noise on ``object_pos_obs`` (m) and on
@@ -64,6 +69,7 @@ class InHandConfig:
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     grasp_cache: str | None = "default"
     episode_length: int = 400
+    stagger_episodes: bool = False
     action_scale: float = 1.0 / 24.0
     joint_noise: float = 0.02
     object_pos_noise: float = 0.0

@@ -66,11 +66,17 @@ def save_checkpoint(state: dict, out_dir: str | Path, *, iteration: int, keep_ev
 def resolve_resume(resume: str | None, out_dir: str | Path) -> Path | None:
     """Map the ``resume=`` option to a checkpoint path.
 
-    ``None``/"" → no resume; ``"auto"`` → ``out_dir/latest.pt`` if it exists (else a fresh
+    ``None``/"" → no resume (a fresh run; refused when ``out_dir`` already holds a
+    checkpoint, which it would overwrite); ``"auto"`` → ``out_dir/latest.pt`` if it exists (else a fresh
     run); ``"latest"`` → ``out_dir/latest.pt`` (must exist); anything else → that path (a
     folder means its ``latest.pt``).
     """
     if not resume:
+        if (Path(out_dir) / LATEST).exists():
+            raise FileExistsError(
+                f"out_dir={str(out_dir)!r} already holds a run ({LATEST}); a fresh run would overwrite it. "
+                "Use resume=auto to continue it, or out_dir=<new folder> (or seed=<other>) for a new run."
+            )
         return None
     if resume in ("auto", "latest"):
         path = Path(out_dir) / LATEST
@@ -93,3 +99,15 @@ def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu
         if key not in state:
             raise KeyError(f"{path} is not a DexHier checkpoint (missing {key!r})")
     return state
+
+
+def config_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """``"key: old -> new"`` for every leaf of two nested config dicts that differs."""
+    out = []
+    for key in sorted(set(old) | set(new), key=str):
+        a, b, name = old.get(key, "<absent>"), new.get(key, "<absent>"), f"{prefix}{key}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += config_differences(a, b, f"{name}.")
+        elif a != b:
+            out.append(f"{name}: {a!r} -> {b!r}")
+    return out

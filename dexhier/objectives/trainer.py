@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Protocol
 
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
@@ -40,6 +41,7 @@ from torchrl.envs.utils import ExplorationType
 from tqdm.auto import tqdm
 
 from dexhier.objectives.checkpoint import (
+    config_differences,
     git_revision,
     load_checkpoint,
     resolve_resume,
@@ -96,7 +98,8 @@ class LoopConfig:
         total_frames: env frames (worlds × steps) to train for.
         frames_per_batch: frames per iteration (num_worlds × horizon).
         checkpoint_every: iterations per segment (checkpoint interval, see module docstring).
-        out_dir: run folder (checkpoints, curve.csv/json).
+        out_dir: run folder (checkpoints, curve.csv/json, config.yaml); a fresh run
+            (``resume=None``) refuses one that already holds a checkpoint.
         seed: base seed of every segment.
         resume: None, "auto", "latest" or a checkpoint path (see ``checkpoint.resolve_resume``).
         max_minutes: wall-clock budget; the loop checkpoints and stops when it is spent.
@@ -108,6 +111,9 @@ class LoopConfig:
             finishing this iteration, without a final checkpoint.
         exact_resume: reset the env at every segment so a resumed run equals an
             uninterrupted one (see the module docstring); False runs the episodes through.
+        config: the run's full config, written to ``out_dir/config.yaml`` once the resume
+            (if any) has succeeded, saved in each checkpoint and compared with a resumed
+            checkpoint's when its networks do not fit.
     """
 
     total_frames: int
@@ -189,9 +195,18 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path 
     if path is None:
         return 0, [], None
     state = load_checkpoint(path, map_location=parts.env.device)
-    parts.learner.load_state_dict(state["learner"])
-    for name, module in parts.modules.items():
-        module.load_state_dict(state["modules"][name])
+    try:
+        parts.learner.load_state_dict(state["learner"])
+        for name, module in parts.modules.items():
+            module.load_state_dict(state["modules"][name])
+    except (RuntimeError, KeyError) as err:
+        diff = config_differences(state.get("config") or {}, loop.config or {})
+        raise ValueError(
+            f"cannot resume from {path}: its networks do not fit this run's ({type(err).__name__}: "
+            f"{str(err).splitlines()[0]}). Config keys that differ (checkpoint -> now): "
+            f"{'; '.join(d for d in diff if 'resume' not in d) or 'none recorded'}. Resume with the "
+            "checkpoint's settings, or start a new run in another out_dir."
+        ) from err
     if not state.get("exact_resume", True):
         warnings.warn(f"{path} was written mid-segment (wall-clock stop): the resumed run restarts the env there "
                       "and will not match an uninterrupted run bit for bit", stacklevel=2)
@@ -240,6 +255,9 @@ def _log_row(it: int, frames_per_batch: int, times: dict[str, float], metrics: d
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
     start, curve, checkpoint = _resume(parts, loop)
+    if loop.config:  # only now: a failed resume must not overwrite the run's recorded config
+        Path(loop.out_dir).mkdir(parents=True, exist_ok=True)
+        (Path(loop.out_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(loop.config)))
     total, it, t_start = loop.iterations, start, time.perf_counter()
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)

@@ -2,7 +2,8 @@
 
 Every stage config has the same top-level loop keys (``seed``, ``device``, ``out_dir``,
 ``resume``, ``logger``, ``total_frames``, ``horizon``, ``checkpoint_every``, ``log_every``,
-``max_minutes``, ``progress``, ``crash_after_iteration``) plus ``env`` and its own sections.
+``max_minutes``, ``progress``, ``crash_after_iteration``; optional ``exact_resume``,
+``keep_checkpoints``) plus ``env`` and its own sections.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from dexhier.objectives import LoopConfig, StageParts, TrainResult, make_logger, train
+from dexhier.objectives.checkpoint import resolve_resume
 
 
 def check_device(device: str) -> torch.device:
@@ -42,6 +44,7 @@ def loop_config(cfg: DictConfig, frames_per_batch: int) -> LoopConfig:
         resume=cfg.resume, max_minutes=cfg.max_minutes, log_every=int(cfg.log_every),
         exploration=str(cfg.get("exploration", "random")), progress=bool(cfg.progress),
         crash_after_iteration=cfg.crash_after_iteration, exact_resume=bool(cfg.get("exact_resume", True)),
+        keep_checkpoints=bool(cfg.get("keep_checkpoints", False)),
         config=OmegaConf.to_container(cfg, resolve=True),
     )  # fmt: skip
 
@@ -50,13 +53,13 @@ def run_stage(cfg: DictConfig, build: Callable[[DictConfig, torch.device], Stage
     """Build the stage, train it, write ``summary.json``; returns the loop's result."""
     quiet_warp()
     device = check_device(str(cfg.device))
+    resolve_resume(cfg.resume, cfg.out_dir)  # a refused out_dir or a missing checkpoint fails before the build
     torch.manual_seed(int(cfg.seed))
     parts = build(cfg, device)
     frames_per_batch = int(cfg.env.num_worlds) * int(cfg.horizon)
     loop = loop_config(cfg, frames_per_batch)
     out_dir = Path(loop.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     logger = make_logger(str(cfg.logger), out_dir=out_dir, exp_name=str(cfg.get("run_name") or cfg.stage),
                          project=str(cfg.get("wandb_project", "dexhier")), config=loop.config)  # fmt: skip
     try:

@@ -8,12 +8,13 @@ run_name: null            # W&B / CSV run name (default: the stage name)
 wandb_project: dexhier
 seed: 0
 device: cpu
-out_dir: runs/${stage}
+out_dir: runs/${stage}/seed${seed}   # one folder per seed; a fresh run refuses a folder holding a checkpoint
 resume: null              # null | auto | latest | path of a checkpoint (or its folder)
 logger: auto              # auto (wandb if installed, else csv) | wandb | csv | none
 total_frames: 2048        # env frames = worlds x steps
 horizon: 8                # control steps per world per iteration
 checkpoint_every: 2       # iterations per checkpoint segment (see dexhier.objectives.trainer)
+keep_checkpoints: false   # also keep ckpt_<iteration>.pt at each checkpoint (latest.pt only by default)
 exact_resume: true       # reset the env each checkpoint segment so resume= is exact; false runs episodes through (no saw-tooth)
 log_every: 1
 max_minutes: null         # wall-clock budget: checkpoint and stop when spent
@@ -24,6 +25,7 @@ crash_after_iteration: null   # testing aid: hard-exit after this iteration
 env:
   num_worlds: 4
   episode_length: 400
+  stagger_episodes: true    # spread the first episodes over their length (each segment resets every world)
   grasp_cache: default
   joint_noise: 0.02
   object_pos_noise: 0.005   # sigma_p (m), the paper's stage 1

@@ -3,7 +3,7 @@
 device: cuda
 total_frames: 500_000_000
 horizon: 8
-checkpoint_every: 50
+checkpoint_every: 250   # 32.8M frames per segment, about 3 min at 200k frames/s
 log_every: 5
 env:
   depth: true  # the student skill / baseline see rendered depth
