@@ -2,7 +2,9 @@
 
 ``make_logger(kind="auto")`` uses W&B when ``wandb`` imports and TorchRL's CSV logger
 otherwise (with a warning saying so). ``WANDB_MODE`` is set to ``offline`` unless the user set
-it, so nothing leaves the machine unless configured (``WANDB_MODE=online``).
+it, so nothing leaves the machine unless configured (``WANDB_MODE=online``). A run started by
+``wandb agent`` (``WANDB_SWEEP_ID`` set) defaults to ``online`` instead: the sweep's server
+must receive each run's config and metric, or it re-issues the run and never learns.
 """
 
 from __future__ import annotations
@@ -16,6 +18,19 @@ from torchrl.record.loggers import Logger
 from torchrl.record.loggers.csv import CSVLogger
 
 LOGGER_KINDS = ("auto", "wandb", "csv", "none")
+
+
+def default_wandb_mode() -> str:
+    """Set ``WANDB_MODE`` where the user has not: "online" under a sweep agent, else "offline"."""
+    in_sweep = bool(os.environ.get("WANDB_SWEEP_ID"))
+    if "WANDB_MODE" not in os.environ:
+        os.environ["WANDB_MODE"] = "online" if in_sweep else "offline"
+        if in_sweep:
+            print("[dexhier] W&B online: this run belongs to sweep " + os.environ["WANDB_SWEEP_ID"])
+    elif in_sweep and os.environ["WANDB_MODE"] in ("offline", "dryrun", "disabled"):
+        warnings.warn(f"WANDB_MODE={os.environ['WANDB_MODE']} under a W&B sweep agent: the sweep never sees "
+                      "this run's metric and will issue its parameters again", stacklevel=2)  # fmt: skip
+    return os.environ["WANDB_MODE"]
 
 
 def make_logger(kind: str, *, out_dir: str | Path, exp_name: str, project: str = "dexhier",
@@ -46,9 +61,8 @@ def make_logger(kind: str, *, out_dir: str | Path, exp_name: str, project: str =
             raise ImportError("logger=wandb but wandb is not installed; pip install wandb or use logger=csv")
         from torchrl.record.loggers.wandb import WandbLogger
 
-        os.environ.setdefault("WANDB_MODE", "offline")
+        offline = default_wandb_mode() in ("offline", "dryrun")
         (out_dir / "wandb").mkdir(parents=True, exist_ok=True)
-        offline = os.environ["WANDB_MODE"] in ("offline", "dryrun")
         logger = WandbLogger(exp_name=exp_name, offline=offline, save_dir=str(out_dir), project=project,
                              group=group, config=config or {})
     if config and kind == "csv":

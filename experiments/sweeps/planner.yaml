@@ -1,4 +1,7 @@
 # W&B sweep over the planner's PPO: wandb sweep experiments/sweeps/planner.yaml; wandb agent <id>
+# Edit skill.checkpoint to your distilled student. Each run writes runs/sweeps/<sweep>/<run>;
+# under the agent W&B runs online (the sweep needs every run's metric). The metric is the
+# last logged batch's share of steps at the goal.
 program: experiments/train_planner.py
 method: bayes
 metric: {name: success, goal: maximize}
@@ -8,4 +11,5 @@ parameters:
   model.planner.residual_entropy_coeff: {values: [0.0, 1.0e-4, 1.0e-3]}
   env.success_bonus: {values: [1.0, 5.0, 10.0, 20.0]}          # lambda_s
   model.planner.residual_init_std: {values: [0.03, 0.1, 0.3]}  # residual scale
-command: [python, "${program}", "preset=full", "logger=wandb", "${args_no_hyphens}"]
+command: [python, "${program}", "preset=full", "logger=wandb", "skill.checkpoint=runs/distill_skill/seed0/latest.pt",
+          "out_dir=runs/sweeps/${oc.env:WANDB_SWEEP_ID}/${oc.env:WANDB_RUN_ID}", "${args_no_hyphens}"]
