@@ -86,6 +86,11 @@ def test_planner_on_student_then_estimator_on_planner(runs):
     assert set(_last(est_out)["modules"]) == {"estimator", "planner", "skill"}
 
 
+def test_planner_refuses_a_single_entropy_coefficient(tmp_path):
+    with pytest.raises(ValueError, match="axis_entropy_coeff"):
+        build_planner_stage(_cfg("train_planner", tmp_path, "+ppo.entropy_coeff=0.01"), torch.device("cpu"))
+
+
 def test_baseline_smoke(runs):
     result = run_stage(_cfg("train_baseline", runs / "baseline"), build_baseline_stage)
     assert result.iterations == 3 and "loss_objective" in result.curve[-1]
@@ -97,6 +102,8 @@ def test_full_presets_compose_and_name_every_section():
         assert cfg.device == "cuda" and cfg.env.num_worlds == 16384, stage
         # each segment resets every world: without the stagger, every batch would hold the same episode phase
         assert cfg.env.stagger_episodes and cfg.checkpoint_every * cfg.horizon > cfg.env.episode_length, stage
+        if "distill" in cfg:  # one gradient step per env step (DESIGN, HORA's stage 2)
+            assert cfg.distill.minibatch_size * cfg.distill.epochs == cfg.env.num_worlds, stage
         if "ppo" in cfg:  # measured faster on the GPU; its step is checked free of host reads
             assert cfg.ppo.cuda_graph, stage
 

@@ -19,6 +19,9 @@ from stages.skills import load_skill
 
 
 def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
+    if "entropy_coeff" in cfg.ppo:
+        raise ValueError("ppo.entropy_coeff does not apply to the planner: its entropy weights are per head, "
+                         "model.planner.axis_entropy_coeff and model.planner.residual_entropy_coeff")
     skill, spec = load_skill(cfg.skill.checkpoint, device=device, allow_untrained=bool(cfg.skill.allow_untrained),
                              kind=str(cfg.skill.kind), options=cfg.skill.options)  # fmt: skip
     policy = make_hierarchy(cfg.model.planner, skill, device=device, skill_autocast=cfg.skill.autocast)

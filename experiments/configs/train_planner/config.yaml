@@ -85,7 +85,7 @@ ppo:
   clip_value: true
   critic_coeff: 4.0
   bounds_coeff: 1.0e-4      # HORA: means of the Gaussian head beyond ±1.1 are penalised
-  entropy_coeff: 0.0
+  # entropy: per head, model.planner.axis_entropy_coeff / residual_entropy_coeff
   max_grad_norm: 1.0
   normalize_advantage: true
   normalize_value: true

@@ -1,5 +1,6 @@
 # @package _global_
-# One GPU: 16,384 worlds, horizon 8, one pass of 32,768-step minibatches.
+# One GPU: 16,384 worlds, horizon 8; one pass of 16,384-sample minibatches: one gradient step per
+# env step, as HORA's stage 2.
 device: cuda
 total_frames: 500_000_000
 horizon: 8
@@ -9,4 +10,4 @@ env:
   depth: true  # the student skill / baseline see rendered depth
   num_worlds: 16384
 distill:
-  minibatch_size: 32768
+  minibatch_size: 16384
