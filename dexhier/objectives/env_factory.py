@@ -16,7 +16,7 @@ from collections.abc import Mapping
 
 from dexhier.envs import ENV_REGISTRY
 from dexhier.envs.config import InHandConfig
-from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.objectives.config_utils import dataclass_from
 
 
 def make_env_config(task: str, options: Mapping | None, *, device: str, seed: int) -> InHandConfig:
@@ -38,10 +38,12 @@ def make_env(task: str, options: Mapping | None, *, device: str, seed: int):
     return env_cls(make_env_config(task, options, device=device, seed=seed))
 
 
-def needs_blank_depth(options: Mapping | None, *, consumer: str) -> bool:
-    """True (with a warning) when ``consumer`` needs depth but the env config renders none."""
-    if bool((plain(options) or {}).get("depth", False)):
-        return False
+def blank_depth_shape(env, *, consumer: str) -> tuple[int, int] | None:
+    """``None`` when ``env`` renders depth; else (with a warning) the ``(height, width)`` of
+    its camera, for the blank (all-zero) frames ``consumer`` then sees in its place."""
+    if env.config.depth:
+        return None
     warnings.warn(f"{consumer} reads 'depth' but env.depth=false: it sees blank (all-zero) depth frames. "
                   "Set env.depth=true for real training.", stacklevel=2)
-    return True
+    cam = env.config.depth_renderer.camera
+    return cam.height, cam.width

@@ -16,9 +16,8 @@ from dexhier.modules import StudentSkill, keys
 from dexhier.objectives import StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.distill import DistillConfig, SkillDistiller
-from dexhier.objectives.env_factory import make_env, needs_blank_depth
+from dexhier.objectives.env_factory import blank_depth_shape, make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
-from stages.hierarchy import BLANK_DEPTH_HW
 from stages.skills import load_skill, skill_spec, student_config
 
 
@@ -47,7 +46,7 @@ def build_distill_stage(cfg: DictConfig, device: torch.device) -> StageParts:
         raise ValueError(f"teacher.checkpoint holds a {teacher_spec['kind']} skill; pass a train_skill_teacher checkpoint")
     student = StudentSkill(student_config(cfg.model.student)).to(device)
     env = make_env("rotation", cfg.env, device=str(device), seed=int(cfg.seed))
-    blank = BLANK_DEPTH_HW if needs_blank_depth(cfg.env, consumer="the student skill") else None
+    blank = blank_depth_shape(env, consumer="the student skill")
     stack = EnvStackConfig(joint_history=student.config.history_steps, blank_depth=blank)
     env = make_env_stack(env, stack, extra=[student.make_tensordict_primer()])
     learner = SkillDistiller(student, teacher, config=dataclass_from(DistillConfig, cfg.distill),

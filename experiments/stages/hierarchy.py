@@ -23,11 +23,9 @@ from dexhier.modules import (
     make_planner_actor,
 )
 from dexhier.objectives.config_utils import dataclass_from, plain
-from dexhier.objectives.env_factory import make_env, needs_blank_depth
+from dexhier.objectives.env_factory import blank_depth_shape, make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
 from stages.skills import history_steps_of
-
-BLANK_DEPTH_HW = (40, 40)
 
 
 def planner_config(options: Mapping | None) -> PlannerConfig:
@@ -38,7 +36,7 @@ def reorient_env(env_options: Mapping, *, device: torch.device, seed: int, joint
                  object_history: int, uses_depth: bool, consumer: str, extra: Sequence[Transform] = ()):
     """The reorientation env with the shared stack (see the module docstring)."""
     env = make_env("reorient", env_options, device=str(device), seed=seed)
-    blank = BLANK_DEPTH_HW if uses_depth and needs_blank_depth(env_options, consumer=consumer) else None
+    blank = blank_depth_shape(env, consumer=consumer) if uses_depth else None
     stack = EnvStackConfig(joint_history=joint_history, object_history=object_history, blank_depth=blank)
     return make_env_stack(env, stack, extra=extra)
 
