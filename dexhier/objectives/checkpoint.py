@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import subprocess
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,10 @@ def save_atomic(obj: Any, path: str | Path) -> Path:
             torch.save(obj, handle)
             handle.flush()
             os.fsync(handle.fileno())
+        # mkstemp makes the file private (0600); give it the mode an ordinary file gets here
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -92,12 +97,31 @@ def resolve_resume(resume: str | None, out_dir: str | Path) -> Path | None:
     return path
 
 
-def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu") -> dict:
-    """Load a checkpoint written by :func:`save_checkpoint` (trusted files only)."""
-    state = torch.load(Path(path), map_location=map_location, weights_only=False)
+def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu", extra: Sequence[str] = (),
+                    modules: Sequence[str] = (), producer: str | None = None) -> dict:
+    """Load a checkpoint written by :func:`save_checkpoint` (trusted files only).
+
+    Args:
+        path: the checkpoint, or a run folder (its ``latest.pt``).
+        map_location: where its tensors go.
+        extra / modules: entries of ``state["extra"]`` / ``state["modules"]`` the caller
+            needs; a checkpoint without one raises a ``ValueError`` naming ``producer``, the
+            script whose checkpoints hold them (e.g. "train_planner").
+    """
+    path = Path(path)
+    path = path / LATEST if path.is_dir() else path
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}" + (f"; pass a {producer} checkpoint" if producer else ""))
+    state = torch.load(path, map_location=map_location, weights_only=False)
     for key in ("iteration", "config", "git"):
         if key not in state:
             raise KeyError(f"{path} is not a DexHier checkpoint (missing {key!r})")
+    missing = [f"extra[{k!r}]" for k in extra if k not in state.get("extra", {})]
+    missing += [f"modules[{k!r}]" for k in modules if k not in state.get("modules", {})]
+    if missing:
+        stage = state["config"].get("stage", "an unknown stage") if isinstance(state["config"], dict) else "?"
+        raise ValueError(f"{path} is a {stage} checkpoint and holds no {', '.join(missing)}"
+                         + (f"; pass a {producer} checkpoint" if producer else ""))  # fmt: skip
     return state
 
 

@@ -75,7 +75,8 @@ def _baseline(cfg: DictConfig, device: torch.device):
         warnings.warn("baseline_checkpoint=null: evaluating an UNTRAINED baseline (smoke)", stacklevel=3)
         net_cfg = baseline_config(cfg.model.baseline)
         return make_from_scratch_actor(net_cfg).to(device), net_cfg
-    state = load_checkpoint(cfg.baseline_checkpoint, map_location=device)
+    state = load_checkpoint(cfg.baseline_checkpoint, map_location=device, extra=["baseline_spec"], modules=["actor"],
+                            producer="train_baseline")  # fmt: skip
     net_cfg = baseline_config(state["extra"]["baseline_spec"])
     actor = make_from_scratch_actor(net_cfg).to(device)
     actor.load_state_dict(state["modules"]["actor"])

@@ -41,10 +41,9 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
         policy = make_hierarchy(planner_spec, build_skill(spec["kind"], spec["options"]).to(device),
                                 device=device, estimator=estimator, skill_autocast=skill_autocast)
         return policy, spec, planner_spec
-    state = load_checkpoint(planner_checkpoint, map_location=device)
-    extra = state.get("extra", {})
-    if "planner_spec" not in extra:
-        raise ValueError(f"{planner_checkpoint} is not a train_planner checkpoint (no planner_spec)")
+    state = load_checkpoint(planner_checkpoint, map_location=device, extra=["planner_spec", "skill_spec"],
+                            modules=["planner", "skill"], producer="train_planner")  # fmt: skip
+    extra = state["extra"]
     spec = extra["skill_spec"]
     skill = build_skill(spec["kind"], spec["options"]).to(device)
     skill.load_state_dict(state["modules"]["skill"])

@@ -77,7 +77,8 @@ def heuristic_policy(skill, planner_spec: Mapping, threshold: float, device, *,
 
 
 def estimator_from(checkpoint: str, device) -> StateEstimator:
-    state = load_checkpoint(checkpoint, map_location=device)
+    state = load_checkpoint(checkpoint, map_location=device, extra=["estimator_spec"], modules=["estimator"],
+                            producer="train_estimator")  # fmt: skip
     est = StateEstimator(dataclass_from(EstimatorConfig, state["extra"]["estimator_spec"])).to(device)
     est.load_state_dict(state["modules"]["estimator"])
     return est

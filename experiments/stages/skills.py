@@ -66,11 +66,9 @@ def load_skill(checkpoint: str | None, *, device: torch.device, allow_untrained:
         warnings.warn(f"skill.checkpoint=null: using an UNTRAINED random {kind} skill (smoke run only)", stacklevel=2)
         spec = skill_spec(kind, options)
         return build_skill(kind, options).to(device), spec
-    state = load_checkpoint(checkpoint, map_location=device)
-    spec = state.get("extra", {}).get("skill_spec")
-    if spec is None or "skill" not in state["modules"]:
-        raise ValueError(f"{checkpoint} stores no skill (modules {sorted(state['modules'])}); "
-                         "pass a train_skill_teacher, distill_skill or train_planner checkpoint")
+    state = load_checkpoint(checkpoint, map_location=device, extra=["skill_spec"], modules=["skill"],
+                            producer="train_skill_teacher, distill_skill or train_planner")  # fmt: skip
+    spec = state["extra"]["skill_spec"]
     skill = build_skill(spec["kind"], spec["options"]).to(device)
     skill.load_state_dict(state["modules"]["skill"])
     return skill, spec
