@@ -102,5 +102,10 @@ def test_planar_depth_of_a_facing_box() -> None:
     depth = r.render(None, None, torch.tensor([[0.0, 0.0, 0.7]]), torch.tensor([[1.0, 0, 0, 0]]),
                      torch.zeros(1, dtype=torch.int32))[0, 0]  # fmt: skip
     vals = depth[depth > 0]
-    assert vals.numel() > 20
     np.testing.assert_allclose(vals.numpy(), 0.3 - 0.025, atol=2e-5)
+    # its silhouette: a 5 cm face at 0.275 m spans 0.05 fx / 0.275 pixels (fx from the 60° FOV)
+    side = 0.05 * (0.5 * cam.width / np.tan(np.radians(30.0))) / 0.275  # 10.08 px
+    rows, cols = torch.nonzero(depth > 0, as_tuple=True)
+    for idx in (rows, cols):
+        assert abs(int(idx.max() - idx.min()) + 1 - side) <= 1.0
+    assert abs(vals.numel() - side**2) <= 2 * side + 1

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 import torch
@@ -142,7 +141,6 @@ def test_sampler_is_deterministic_and_even() -> None:
     assert np.allclose(np.linalg.norm(a.normals, axis=1), 1.0, atol=1e-5)
     assert a.spacing < 2.0 * np.sqrt(mesh.area / 400)
     assert (a.clips[:, 0, 3] < 1.0).any()  # box edges produce clip lines
-    assert mujoco is not None
 
 
 def test_samples_come_grouped_by_facing_so_gpu_warps_cull_together():
@@ -173,3 +171,66 @@ def test_fast_math_kernels_compile_and_are_refused_off_cuda(setup) -> None:
     with pytest.raises(ValueError, match="fast_math"):
         DepthRenderer.from_mujoco(scene.model, num_worlds=6, occluder_geoms=scene.occluder_geoms, samples=samples,
                                   config=DepthRendererConfig(fast_math=True))  # fmt: skip
+
+
+def test_max_depth_is_a_far_clip(setup) -> None:
+    scene, samples, b = setup
+    variant = torch.zeros(6, dtype=torch.int32)
+
+    def render(max_depth: float) -> torch.Tensor:
+        cfg = DepthRendererConfig(camera=CameraConfig(pos_std=0.0, rot_std=0.0), max_depth=max_depth)
+        r = DepthRenderer.from_mujoco(scene.model, num_worlds=6, occluder_geoms=scene.occluder_geoms,
+                                      samples=samples, config=cfg)  # fmt: skip
+        return r.render(b.geom_xpos, b.geom_xmat, b.obj_pos, b.obj_quat, variant).clone()
+
+    full = render(10.0)
+    near, far = full[full > 0].min().item(), full.max().item()
+    cut = 0.5 * (near + far)
+    clipped = render(cut)
+    assert (clipped[clipped > 0] <= cut).all() and (clipped > 0).sum() < (full > 0).sum()
+    kept = (full > 0) & (full <= cut - 1e-3)  # surfaces well inside the clip are drawn as before
+    torch.testing.assert_close(clipped[kept], full[kept])
+
+
+def test_noise_masks_must_name_every_world() -> None:
+    noise = DepthNoise(DepthNoiseConfig(gaussian_std=0.01), num_worlds=4, height=8, width=8)
+    for bad in (torch.tensor([True]), torch.ones(4, 1, dtype=torch.bool), torch.ones(4)):
+        with pytest.raises(ValueError, match=r"bool tensor of shape \(4,\)"):
+            noise.reset(bad)
+        with pytest.raises(ValueError, match=r"bool tensor of shape \(4,\)"):
+            noise.apply(torch.zeros(4, 1, 8, 8), bad)
+
+
+def test_noise_scale_and_offset_hold_for_an_episode_and_have_their_std() -> None:
+    n = 4000
+    noise = DepthNoise(DepthNoiseConfig(scale_std=0.05, offset_std=0.01), num_worlds=n, height=2, width=2,
+                       generator=torch.Generator().manual_seed(0))  # fmt: skip
+    noise.reset()
+    depth = torch.full((n, 1, 2, 2), 0.3)
+    first, second = noise.apply(depth.clone()), noise.apply(depth.clone())
+    assert torch.equal(first, second)  # per-episode terms: the same in every frame until a reset
+    torch.testing.assert_close(noise.scale.std().item(), 0.05, rtol=0.05, atol=0)
+    torch.testing.assert_close(noise.offset.std().item(), 0.01, rtol=0.05, atol=0)
+    mask = torch.arange(n) % 2 == 0
+    before = noise.scale.clone()
+    noise.reset(mask)
+    assert torch.equal(noise.scale[~mask], before[~mask]) and not torch.equal(noise.scale[mask], before[mask])
+
+
+def test_the_env_camera_is_horas_centre_crop_at_its_position() -> None:
+    import math
+
+    from dexhier.envs.config import HORA_DEPTH_CAMERA, InHandConfig
+    from dexhier.render import PinholeCamera
+
+    assert InHandConfig().depth_renderer.camera == HORA_DEPTH_CAMERA
+    cfg = HORA_DEPTH_CAMERA
+    assert cfg.position == (0.14, 0.16, 0.81) and (cfg.height, cfg.width) == (64, 64)  # DESIGN's camera
+    # a 40 px centre crop of an 80 px image with FOV U(70°, 76°): half the image-plane width
+    crop = [2 * math.degrees(math.atan(0.5 * math.tan(math.radians(f) / 2))) for f in (70.0, 76.0)]
+    assert cfg.hfov_deg == pytest.approx(tuple(crop)) and 38.0 < crop[0] < crop[1] < 43.0
+    cam = PinholeCamera(cfg, num_worlds=64)
+    fx = 0.5 * cfg.width / torch.tan(torch.deg2rad(cam.hfov_deg) / 2)
+    torch.testing.assert_close(cam.intrinsics[:, 0], fx)
+    assert ((cam.hfov_deg >= crop[0] - 1e-4) & (cam.hfov_deg <= crop[1] + 1e-4)).all()
+    assert (cam.pos - torch.tensor(cfg.position)).norm(dim=-1).max() < 6 * cfg.pos_std

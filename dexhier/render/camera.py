@@ -1,4 +1,4 @@
-"""Per-world pinhole depth camera with HORA's randomization (FOV, pose noise per episode).
+"""Per-world pinhole depth camera, randomised per episode (FOV, pose noise).
 
 Conventions (the same as MuJoCo's cameras, so the MuJoCo references agree pixel for pixel):
 the camera frame has x to the right, y up and looks along -z; ``rot`` is the camera-to-world
@@ -7,8 +7,13 @@ is the top row; pixel (i, j) has its centre at (i + 0.5, j + 0.5) in pixel units
 frame point (x, y, z) lands at u = fx * x / (-z) + cx, v = cy - fy * y / (-z). Depth is
 *planar*: the distance along the optical axis (-z), like MuJoCo's depth buffer.
 
-HORA renders 80x60 and centre-crops 40x40; we render a square image (64x64 by default) with the
-horizontal FOV spanning the full width, so the object fills a similar fraction of it.
+``CameraConfig``'s defaults are HORA's sensor: its position, look-at and horizontal FOV
+U(70°, 76°) spanning the whole image width. HORA then centre-crops 40x40 of its 80x60 image; the
+in-hand envs render that crop directly (``dexhier.envs.config.HORA_DEPTH_CAMERA``: the FOV of
+half the width, 64x64 pixels, aimed at the grasp), where the object fills about twice the
+width it does under these defaults. The pose noise (``pos_std``, ``rot_std``) is ours, for
+robustness to an imperfect camera calibration; HORA randomises the FOV only. Set both to 0
+for HORA's camera.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ import math
 from dataclasses import dataclass
 
 import torch
+
+from dexhier.render.world_mask import check_world_mask
 
 __all__ = ["CameraConfig", "PinholeCamera", "look_at_rotation"]
 
@@ -171,8 +178,7 @@ class PinholeCamera:
         )
         if mask is None:
             mask = torch.ones(n, dtype=torch.bool, device=self.device)
-        if mask.shape != (n,) or mask.dtype != torch.bool:
-            raise ValueError(f"mask must be bool [{n}], got {mask.dtype} {tuple(mask.shape)}")
+        check_world_mask(mask, n)
         self.hfov_deg.copy_(torch.where(mask, hfov, self.hfov_deg))
         self.pos.copy_(torch.where(mask[:, None], pos, self.pos))
         self.rot.copy_(torch.where(mask[:, None, None], rot, self.rot))

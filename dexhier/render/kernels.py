@@ -125,6 +125,7 @@ def splat_objects(
     width: int,
     height: int,
     znear: float,
+    zfar: float,
     inv_quantum: float,
     # in/out
     zbuf: wp.array2d[wp.int32],
@@ -176,7 +177,7 @@ def splat_objects(
                     t = (b - wp.sqrt(disc)) / a
             elif den < 0.0:
                 t = ndc / den
-            if t < NO_HIT:
+            if t <= zfar:  # the far clip (< NO_HIT); beyond it the int32 key could overflow
                 q = t * d - c
                 if wp.dot(q, q) <= r2 and wp.dot(q, m0) <= c0[3] and wp.dot(q, m1) <= c1[3]:
                     key = wp.int32(t * inv_quantum)

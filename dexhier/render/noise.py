@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import torch
 
+from dexhier.render.world_mask import check_world_mask
+
 __all__ = ["DepthNoiseConfig", "DepthNoise"]
 
 
@@ -96,7 +98,7 @@ class DepthNoise:
     def reset(self, mask: torch.Tensor | None = None) -> None:
         """Resample the per-episode scale/offset for worlds in ``mask`` (bool [N]; None = all)."""
         cfg, g = self.config, self.generator
-        keep = None if mask is None else mask.view(-1, 1, 1, 1)
+        keep = None if mask is None else check_world_mask(mask, self.shape[0]).view(-1, 1, 1, 1)
         for buf, std, base in ((self.scale, cfg.scale_std, 1.0), (self.offset, cfg.offset_std, 0.0)):
             self._ep.normal_(base, std, generator=g)
             if keep is None:
@@ -109,6 +111,8 @@ class DepthNoise:
         ``worlds`` (bool [N]) only to those worlds' images (the random draws are the same)."""
         if tuple(depth.shape) != self.shape:
             raise ValueError(f"depth must be {self.shape}, got {tuple(depth.shape)}")
+        if worlds is not None:
+            check_world_mask(worlds, self.shape[0], name="worlds")
         if not self.active:
             return depth
         if worlds is not None:

@@ -17,6 +17,7 @@ from dexhier.render import kernels as K
 from dexhier.render.camera import CameraConfig, PinholeCamera, resolve_device
 from dexhier.render.occluders import OccluderSet, occluders_from_mujoco
 from dexhier.render.sampling import MAX_SPLAT_SCALE, SurfaceSamples, pack_variants
+from dexhier.render.world_mask import check_world_mask
 from dexhier.render.wparrays import as_warp, warp_device
 
 __all__ = ["DepthRendererConfig", "DepthRenderer"]
@@ -32,7 +33,8 @@ class DepthRendererConfig:
             (its covering radius). >= 1 leaves no holes; larger values only cost time, since
             oriented disks barely grow the silhouette.
         quantum: depth quantisation of the integer z-buffer (metres); 1e-5 = 0.01 mm.
-        max_depth: farthest depth that must be representable (metres).
+        max_depth: the far clip (metres): surfaces farther away are not drawn (depth 0, like
+            the background). It must fit the int32 z-buffer: ``max_depth / quantum < 2**31``.
         fast_math: compile the per-pixel kernels (splat, resolve) with CUDA fast math:
             approximate division and square root. ``None`` (default): on for CUDA, where it
             gave +15 % images/s at the same IoU and median error (H100, 16,384 worlds, 64x64:
@@ -191,8 +193,7 @@ class DepthRenderer:
         n, dev = self.num_worlds, self.wp_device
         drawn = self._all_drawn
         if worlds is not None:
-            if tuple(worlds.shape) != (n,) or worlds.dtype != torch.bool:
-                raise ValueError(f"worlds must be a bool tensor of shape ({n},), got {worlds.dtype} {tuple(worlds.shape)}")
+            check_world_mask(worlds, n, name="worlds")
             self._drawn_t.copy_(worlds)
             drawn = self._drawn
         obj_pos = as_warp(obj_pos, wp.vec3, (n,), dev, "obj_pos")
@@ -218,7 +219,7 @@ class DepthRenderer:
             inputs=[self._points, self._normals, self._clip0, self._clip1, self._curv,
                     self._counts, self._radius, self._variant,
                     self._obj_rot, self._obj_pos, self._intr, self._ray_coef, self.width, self.height,
-                    self.config.camera.znear, 1.0 / self.config.quantum],
+                    self.config.camera.znear, self.config.max_depth, 1.0 / self.config.quantum],
             outputs=[self._zbuf],
         )  # fmt: skip
         wp.launch(
