@@ -8,7 +8,9 @@
 # tests; grouped narrow-phase candidates, coarser hulls and the contact switches against
 # speed and grasp hold; the env's kernel profile with and without grouping; env steps/s and
 # the planner with and without it; the planner with TF32 matmuls; the teacher; the
-# planner's sync audit; depth at 16,384 x 64). Each step runs even if an earlier one failed, under
+# planner's sync audit; depth at 16,384 x 64); `levers`: #5's planner target alone, for one
+# device call (the planner on the cheapest contacts and grouped candidates, their hold rates,
+# today's planner). Each step runs even if an earlier one failed, under
 # its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
 # STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
 set -u
@@ -62,7 +64,14 @@ for g in $groups; do
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"  # the policy forward at the target size
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out" ;;
-    *) echo "unknown group $g (tests env depth train profile targets)"; exit 2 ;;
+    levers)
+      # #5's 200k question in one device call: the planner on the cheapest contacts and on
+      # grouped candidates, then the hold rate of those contact setups, then today's planner
+      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
+      run train_planner_grouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --out "$out/planner-grouped"
+      run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants grouped_candidates no_multiccd_no_self_collision default --hold-sample 8 --tag hold --out "$out"
+      run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner" ;;
+    *) echo "unknown group $g (tests env depth train profile targets levers)"; exit 2 ;;
   esac
 done
 if [ ${#rc[@]} -eq 0 ]; then echo "no step ran: STEPS=\"${STEPS:-}\" names none of the groups' steps ($groups)"; exit 2; fi
