@@ -318,3 +318,13 @@ def test_a_diverged_update_stops_the_run_before_a_checkpoint(tmp_path, log_every
         assert logged[-1]["iteration"] == 3 and "loss_objective" not in logged[-1]  # NaN: logged as missing
     assert torch.load(tmp_path / "latest.pt", weights_only=False)["iteration"] == 2
     assert len(calls) == stop_at
+
+
+def test_horas_constants_are_options_that_reach_the_loss_and_the_schedule():
+    cfg = PPOConfig(minibatch_size=32, kl_lr_factor=2.0, bounds_limit=0.5)
+    learner = _parts(4, 8, cfg).learner
+    assert learner.schedule.factor == 2.0 and learner.loss.bounds == 0.5
+    with pytest.raises(ValueError, match="kl_lr_factor must be > 1"):
+        PPOConfig(kl_lr_factor=1.0)
+    with pytest.raises(ValueError, match="bounds_limit must be > 0"):
+        PPOConfig(bounds_limit=0.0)

@@ -54,6 +54,7 @@ class TeacherConfig:
         actor_hidden: hidden widths of the actor (and critic) MLP.
         activation: hidden activation name.
         normalize_obs: normalise the proprioception by running statistics (HORA: yes).
+        obs_clip: bound of the normalised proprioception (HORA: 5).
     """
 
     num_joints: int = 16
@@ -64,11 +65,14 @@ class TeacherConfig:
     actor_hidden: tuple[int, ...] = (512, 256, 128)
     activation: str = "elu"
     normalize_obs: bool = True
+    obs_clip: float = 5.0
 
     def __post_init__(self):
         for name in ("num_joints", "history_steps", "priv_dim", "latent_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"TeacherConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.obs_clip <= 0:
+            raise ValueError(f"TeacherConfig.obs_clip must be > 0, got {self.obs_clip}")
         check_widths(self.extrinsics_hidden, field="TeacherConfig.extrinsics_hidden")
         check_widths(self.actor_hidden, field="TeacherConfig.actor_hidden")
         check_activation(self.activation, field="TeacherConfig.activation")
@@ -84,7 +88,7 @@ class TeacherConfig:
 
 
 def _proprio_norm(config: TeacherConfig) -> nn.Module:
-    return RunningObsNorm(config.proprio_dim) if config.normalize_obs else nn.Identity()
+    return RunningObsNorm(config.proprio_dim, clip=config.obs_clip) if config.normalize_obs else nn.Identity()
 
 
 def _proprio(config: TeacherConfig, joint_pos_hist, joint_target_hist) -> torch.Tensor:

@@ -61,7 +61,8 @@ def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, con
         clip_value=config.clip_epsilon if config.clip_value else None,
         functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
         # HORA's bounds loss is ours alone (TorchRL's class, for comparisons, has none)
-        **({"bounds_coeff": config.bounds_coeff} if issubclass(loss_class, SyncFreeClipPPOLoss) else {}),
+        **({"bounds_coeff": config.bounds_coeff, "bounds": config.bounds_limit}
+           if issubclass(loss_class, SyncFreeClipPPOLoss) else {}),
     )  # fmt: skip
     if normalized_value:
         loss.set_keys(value=NORM_VALUE, value_target=NORM_TARGET)
@@ -97,7 +98,8 @@ class PPOLearner:
         self.optimizer = torch.optim.Adam(self.params, lr=lr, fused=self.device.type == "cuda",
                                           capturable=config.cuda_graph)  # fmt: skip
         self.schedule = (AdaptiveKLLearningRate(self.optimizer, lr=config.lr, target_kl=config.target_kl,
-                                                lr_min=config.lr_min, lr_max=config.lr_max)
+                                                lr_min=config.lr_min, lr_max=config.lr_max,
+                                                factor=config.kl_lr_factor)
                          if config.adaptive_kl else None)  # fmt: skip
         self.minibatches_per_epoch = frames_per_batch // config.minibatch_size
         self.buffer_keys = self._minibatch_keys()

@@ -14,6 +14,8 @@ class PPOConfig:
         adaptive_kl: adapt the learning rate to ``target_kl`` after every epoch (HORA's
             schedule, see ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
         target_kl: the KL the schedule aims for.
+        kl_lr_factor: the schedule's step: the rate is divided by it above 2·target and
+            multiplied by it below target/2 (HORA: 1.5).
         lr_min / lr_max: bounds of the adapted learning rate.
         epochs: passes over each collected batch.
         minibatch_size: frames per gradient step (must divide the batch; see ``check_batch``).
@@ -23,8 +25,9 @@ class PPOConfig:
         critic_coeff: weight of the value loss, as HORA writes it: the loss adds
             0.5 · critic_coeff · mean of the (clipped) squared value error (HORA: 4).
         entropy_coeff: one float, or per-head weights (composite actors) keyed by entropy key.
-        bounds_coeff: weight of the penalty on Gaussian means outside ±1.1 (HORA: 1e-4; 0: off;
-            see ``ppo_loss``).
+        bounds_coeff: weight of the penalty on Gaussian means outside ±``bounds_limit``
+            (HORA: 1e-4; 0: off; see ``ppo_loss``).
+        bounds_limit: where that penalty starts (HORA: 1.1, just outside the [-1, 1] actions).
         max_grad_norm: global gradient-norm clip.
         normalize_advantage: standardise advantages per minibatch.
         normalize_value: learn the value in running-normalised return units.
@@ -37,6 +40,7 @@ class PPOConfig:
     lr: float = 5e-3
     adaptive_kl: bool = True
     target_kl: float = 0.02
+    kl_lr_factor: float = 1.5
     lr_min: float = 1e-6
     lr_max: float = 1e-2
     epochs: int = 5
@@ -48,6 +52,7 @@ class PPOConfig:
     critic_coeff: float = 4.0
     entropy_coeff: float | dict = 0.0
     bounds_coeff: float = 1e-4
+    bounds_limit: float = 1.1
     max_grad_norm: float = 1.0
     normalize_advantage: bool = True
     normalize_value: bool = True
@@ -55,7 +60,8 @@ class PPOConfig:
     cuda_graph: bool = False
 
     def __post_init__(self) -> None:
-        positive = ("lr", "target_kl", "lr_min", "lr_max", "clip_epsilon", "max_grad_norm", "value_norm_momentum")
+        positive = ("lr", "target_kl", "lr_min", "lr_max", "clip_epsilon", "max_grad_norm", "value_norm_momentum",
+                    "bounds_limit")  # fmt: skip
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"PPOConfig.{name} must be > 0, got {getattr(self, name)}")
@@ -65,6 +71,8 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.epochs and minibatch_size must be >= 1, got {self.epochs}, {self.minibatch_size}")
         if not (0 < self.gamma <= 1 and 0 <= self.lmbda <= 1):
             raise ValueError(f"PPOConfig needs 0 < gamma <= 1 and 0 <= lmbda <= 1, got {self.gamma}, {self.lmbda}")
+        if self.kl_lr_factor <= 1:
+            raise ValueError(f"PPOConfig.kl_lr_factor must be > 1 (a step of the rate), got {self.kl_lr_factor}")
         if self.bounds_coeff < 0:
             raise ValueError(f"PPOConfig.bounds_coeff must be >= 0, got {self.bounds_coeff}")
         if self.critic_coeff < 0:

@@ -58,13 +58,15 @@ model:
     extrinsics_hidden: [256, 128]
     actor_hidden: [512, 256, 128]
     activation: elu
-    normalize_obs: true     # running mean/std of the proprioception, clipped to ±5 (HORA)
+    normalize_obs: true     # running mean/std of the proprioception (HORA) ...
+    obs_clip: 5.0           # ... the normalised values clipped to ±obs_clip (HORA: 5)
     init_std: 1.0
 
 ppo:
   lr: 5.0e-3
   adaptive_kl: true
   target_kl: 0.02
+  kl_lr_factor: 1.5         # adaptive rate: ÷ above 2·target_kl, × below target_kl/2 (HORA: 1.5)
   lr_min: 1.0e-6
   lr_max: 1.0e-2
   epochs: 5
@@ -74,7 +76,8 @@ ppo:
   clip_epsilon: 0.2
   clip_value: true
   critic_coeff: 4.0
-  bounds_coeff: 1.0e-4      # HORA: means of the Gaussian head beyond ±1.1 are penalised
+  bounds_coeff: 1.0e-4      # HORA: means of the Gaussian head beyond ±bounds_limit are penalised
+  bounds_limit: 1.1
   entropy_coeff: 0.0
   max_grad_norm: 1.0
   normalize_advantage: true
