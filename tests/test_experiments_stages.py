@@ -167,3 +167,15 @@ def test_quiet_warp_silences_the_kernel_load_log():
         assert wp.config.log_level > wp.LOG_INFO  # the "Module ... load" lines are INFO
     finally:
         wp.config.log_level = before
+
+
+def test_the_planner_follows_the_skills_latent_width(tmp_path):
+    cfg = _cfg("train_planner", tmp_path, "+skill.options.latent_dim=4")
+    parts = build_planner_stage(cfg, torch.device("cpu"))
+    try:
+        assert parts.policy.config.latent_dim == 4 and parts.policy.skill.config.latent_dim == 4
+    finally:
+        parts.env.close()
+    with pytest.raises(ValueError, match="latent_dim=6 but the skill's z has 4"):
+        build_planner_stage(_cfg("train_planner", tmp_path, "+skill.options.latent_dim=4",
+                                 "+model.planner.latent_dim=6"), torch.device("cpu"))  # fmt: skip

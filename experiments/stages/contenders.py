@@ -98,8 +98,8 @@ def build_contenders(cfg: DictConfig, device: torch.device) -> dict[str, Contend
     hierarchical = {
         "hierarchy/noisy": noisy,
         "hierarchy/estimate": estimated,
-        "heuristic/noisy": heuristic_policy(noisy.skill, planner_spec, threshold, device),
-        "heuristic/estimate": heuristic_policy(noisy.skill, planner_spec, threshold, device, estimator=estimator),
+        "heuristic/noisy": heuristic_policy(noisy.skill, noisy.config, threshold, device),
+        "heuristic/estimate": heuristic_policy(noisy.skill, noisy.config, threshold, device, estimator=estimator),
     }
     out = {}
     for name, module in hierarchical.items():

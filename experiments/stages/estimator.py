@@ -39,7 +39,7 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
         spec = skill_spec(str(cfg.skill.kind), cfg.skill.options)
         planner_spec = spec_options(cfg.model.planner)
         policy = make_hierarchy(planner_spec, build_skill(spec["kind"], spec["options"]).to(device),
-                                device=device, estimator=estimator, skill_autocast=skill_autocast)
+                                skill_spec=spec, device=device, estimator=estimator, skill_autocast=skill_autocast)
         return policy, spec, planner_spec
     state = load_checkpoint(planner_checkpoint, map_location=device, extra=["planner_spec", "skill_spec"],
                             modules=["planner", "skill"], producer="train_planner")  # fmt: skip
@@ -47,7 +47,7 @@ def load_hierarchy(planner_checkpoint: str | None, cfg: DictConfig, device: torc
     spec = extra["skill_spec"]
     skill = build_skill(spec["kind"], spec["options"]).to(device)
     skill.load_state_dict(state["modules"]["skill"])
-    policy = make_hierarchy(extra["planner_spec"], skill, device=device, estimator=estimator,
+    policy = make_hierarchy(extra["planner_spec"], skill, skill_spec=spec, device=device, estimator=estimator,
                             skill_autocast=skill_autocast)
     policy.planner.load_state_dict(state["modules"]["planner"])
     return policy, spec, extra["planner_spec"]

@@ -22,11 +22,17 @@ import torch
 from torchrl.envs import Transform
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from dexhier.modules import HeuristicPlanner, HierarchicalPolicy, PlannerStateSource, StateEstimator
+from dexhier.modules import (
+    HeuristicPlanner,
+    HierarchicalPolicy,
+    PlannerConfig,
+    PlannerStateSource,
+    StateEstimator,
+)
 from dexhier.modules.estimator import EstimatorConfig
 from dexhier.objectives.checkpoint import load_checkpoint
 from dexhier.objectives.config_utils import dataclass_from
-from stages.hierarchy import hierarchy_env, planner_config, reorient_env
+from stages.hierarchy import hierarchy_env, reorient_env
 from stages.stage2 import PlannerStateHeuristic
 
 METRICS = ("torque", "work", "dof_acc", "dof_vel", "lin_vel")
@@ -67,12 +73,13 @@ def with_goal(env_options: Mapping, protocol: str, episodes: int, **noise) -> di
     return opts
 
 
-def heuristic_policy(skill, planner_spec: Mapping, threshold: float, device, *,
+def heuristic_policy(skill, planner_cfg: PlannerConfig, threshold: float, device, *,
                      estimator: StateEstimator | None = None) -> HierarchicalPolicy:
-    """The heuristic planner over ``skill``; with ``estimator`` it reads the estimate (stage 2)."""
+    """The heuristic planner over ``skill`` with the learnt planner's config (its history and
+    latent widths); with ``estimator`` it reads the estimate (stage 2)."""
     source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
     planner = PlannerStateHeuristic(HeuristicPlanner(success_threshold=threshold))
-    return HierarchicalPolicy(planner, skill, config=planner_config(planner_spec), state_source=source,
+    return HierarchicalPolicy(planner, skill, config=planner_cfg, state_source=source,
                               estimator=estimator).to(device)
 
 

@@ -25,11 +25,7 @@ from dexhier.modules import (
 from dexhier.objectives.config_utils import dataclass_from, plain
 from dexhier.objectives.env_factory import blank_depth_shape, make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
-from stages.skills import history_steps_of
-
-
-def planner_config(options: Mapping | None) -> PlannerConfig:
-    return dataclass_from(PlannerConfig, options)
+from stages.skills import history_steps_of, skill_config_of
 
 
 def reorient_env(env_options: Mapping, *, device: torch.device, seed: int, joint_history: int,
@@ -57,11 +53,21 @@ def hierarchy_env(env_options: Mapping, *, policy: HierarchicalPolicy, skill_spe
                         consumer=f"the {skill_spec['kind']} skill", extra=[*primers, *extra])  # fmt: skip
 
 
-def make_hierarchy(planner_options: Mapping | None, skill: TensorDictModuleBase, *, device: torch.device,
-                   estimator: StateEstimator | None = None, skill_autocast: str | None = None) -> HierarchicalPolicy:
+def make_hierarchy(planner_options: Mapping | None, skill: TensorDictModuleBase, *, skill_spec: dict,
+                   device: torch.device, estimator: StateEstimator | None = None,
+                   skill_autocast: str | None = None) -> HierarchicalPolicy:
     """``HierarchicalPolicy`` over a fresh planner; with ``estimator`` the planner reads estimates;
-    ``skill_autocast`` ("bf16", "fp16" or None) runs the frozen skill in that precision."""
-    cfg = planner_config(planner_options)
+    ``skill_autocast`` ("bf16", "fp16" or None) runs the frozen skill in that precision. The
+    planner's (and the estimator's) ``latent_dim`` follow the skill's z (``skill_spec``)."""
+    latent = skill_config_of(skill_spec).latent_dim
+    given = (plain(planner_options) or {}).get("latent_dim")
+    if given is not None and int(given) != latent:
+        raise ValueError(f"model.planner.latent_dim={given} but the skill's z has {latent} entries; "
+                         "drop the option (it follows the skill)")
+    if estimator is not None and estimator.config.latent_dim != latent:
+        raise ValueError(f"model.estimator.latent_dim={estimator.config.latent_dim} but the skill's z has "
+                         f"{latent} entries; set model.estimator.latent_dim={latent}")
+    cfg = dataclass_from(PlannerConfig, planner_options, latent_dim=latent)
     source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
     return HierarchicalPolicy(make_planner_actor(cfg), skill, config=cfg, state_source=source, estimator=estimator,
                               skill_dtype=autocast_dtype(skill_autocast)).to(device)  # fmt: skip

@@ -24,7 +24,7 @@ def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
                          "model.planner.axis_entropy_coeff and model.planner.residual_entropy_coeff")
     skill, spec = load_skill(cfg.skill.checkpoint, device=device, allow_untrained=bool(cfg.skill.allow_untrained),
                              kind=str(cfg.skill.kind), options=cfg.skill.options)  # fmt: skip
-    policy = make_hierarchy(cfg.model.planner, skill, device=device, skill_autocast=cfg.skill.autocast)
+    policy = make_hierarchy(cfg.model.planner, skill, skill_spec=spec, device=device, skill_autocast=cfg.skill.autocast)
     env = hierarchy_env(cfg.env, policy=policy, skill_spec=spec, device=device, seed=int(cfg.seed))
     critic = planner_critic(policy.config).to(device)
     ppo = dataclass_from(PPOConfig, cfg.ppo, entropy_coeff=policy.config.entropy_coeffs())

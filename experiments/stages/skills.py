@@ -74,7 +74,11 @@ def load_skill(checkpoint: str | None, *, device: torch.device, allow_untrained:
     return skill, spec
 
 
+def skill_config_of(spec: dict) -> TeacherConfig | StudentConfig:
+    """The network config of the skill of ``spec``."""
+    return teacher_config(spec["options"]) if spec["kind"] == "teacher" else student_config(spec["options"])
+
+
 def history_steps_of(spec: dict) -> int:
     """Joint-history length the skill of ``spec`` reads (teacher 3, student 30 by default)."""
-    cfg = teacher_config(spec["options"]) if spec["kind"] == "teacher" else student_config(spec["options"])
-    return cfg.history_steps
+    return skill_config_of(spec).history_steps
