@@ -205,8 +205,9 @@ def main() -> None:
     p.add_argument("--no-multiccd", action="store_true", help="one contact point per convex pair")
     p.add_argument("--skip-cpu", action="store_true", help="skip the classic MuJoCo row")
     p.add_argument("--no-self-collision", action="store_true", help="finger links do not collide with each other")
-    p.add_argument("--group-candidates", action="store_true",
-                   help="SceneConfig(group_candidates=True): narrow phase on type-sorted candidates")
+    p.add_argument("--group-candidates", action=argparse.BooleanOptionalAction, default=None,
+                   help="SceneConfig.group_candidates: narrow phase on type-sorted candidates "
+                        "(default: the config's, on for CUDA)")
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--raw-episode", type=int, default=32,
                    help="raw physics: control steps before a world goes back to its grasp")
@@ -238,7 +239,7 @@ def main() -> None:
             "ccd_iterations": int(env.scene.mjm.opt.ccd_iterations),
             "multiccd": scene.multiccd,
             "self_collision": scene.hand.self_collision,
-            "group_candidates": scene.group_candidates,
+            "group_candidates": env.sim.group_candidates,
             "raw_episode": args.raw_episode,
             "env_control_steps_per_s": n / t_env,
             "raw_control_steps_per_s": n / t_raw,

@@ -42,6 +42,7 @@ VARIANTS: dict[str, dict] = {
     "no_multiccd_no_self_collision": {"multiccd": False, "self_collision": False},
     "hull_32": {"hull_vertices": 32},  # coarser object hulls: cheaper GJK/EPA and face clipping
     "grouped_candidates": {"group_candidates": True},  # same contacts, type-sorted narrow phase
+    "ungrouped_candidates": {"group_candidates": False},  # the narrow phase as MuJoCo Warp orders it
     "njmax_128": {"njmax": 128, "nconmax": 28},
     "tol_iter": {"ccd_tolerance": 1e-4, "ccd_iterations": 12},
     "tol_iter_no_multiccd": {"ccd_tolerance": 1e-4, "ccd_iterations": 12, "multiccd": False},
@@ -111,7 +112,7 @@ def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sam
         "multiccd": scene.multiccd,
         "self_collision": scene.hand.self_collision,
         "hull_vertices": scene.hull_vertices,
-        "group_candidates": scene.group_candidates,
+        "group_candidates": env.sim.group_candidates,
         "env_control_steps_per_s": args.worlds / t_env,
         "raw_control_steps_per_s": args.worlds / t_raw,
         "contacts_per_world": contacts,

@@ -50,8 +50,9 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--rows", type=int, default=25)
     p.add_argument("--depth", action="store_true", help="render depth too (its kernels join the table)")
-    p.add_argument("--group-candidates", action="store_true",
-                   help="SceneConfig(group_candidates=True): narrow phase on type-sorted candidates")
+    p.add_argument("--group-candidates", action=argparse.BooleanOptionalAction, default=None,
+                   help="SceneConfig.group_candidates: narrow phase on type-sorted candidates "
+                        "(default: the config's, on for CUDA)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = p.parse_args()
     scene = SceneConfig(group_candidates=args.group_candidates)
@@ -73,12 +74,13 @@ def main() -> None:
         if args.device.startswith("cuda"):
             torch.cuda.synchronize()
     out = Path(args.out)
-    slug = card_slug(args.device) + ("-depth" if args.depth else "") + ("-grouped" if args.group_candidates else "")
+    grouped = env.sim.group_candidates
+    slug = card_slug(args.device) + ("-depth" if args.depth else "") + ("-grouped" if grouped else "-ungrouped")
     out.mkdir(parents=True, exist_ok=True)
     prof.export_chrome_trace(str(out / f"profile_env-{slug}-trace.json"))
     path = write_profile(prof, out / f"profile_env-{slug}.json", benchmark="profile_env", device=args.device,
                          rows=args.rows, num_worlds=args.worlds, steps=args.steps,
-                         group_candidates=args.group_candidates, convex_kernels=convex_kernel_labels())
+                         group_candidates=grouped, convex_kernels=convex_kernel_labels())
     print(f"wrote {path}")
 
 

@@ -5,13 +5,14 @@
 # Groups: tests env depth train profile (default: all five, in that order; each fits one
 # 10-minute device call after the first compile), and `targets`: the open questions and the
 # issues' target rows only, most important first, for a lease of a few minutes (the new GPU
-# tests; grouped narrow-phase candidates, coarser hulls and the contact switches against
+# tests; ungrouped narrow-phase candidates, coarser hulls and the contact switches against
 # speed and grasp hold; the env's kernel profile with and without grouping; env steps/s and
 # the planner with and without it; the planner with TF32 matmuls; the teacher; the
 # planner's sync audit; depth at 16,384 x 64); `levers`: #5's planner target alone, for one
-# device call (the planner on the cheapest contacts and grouped candidates, their hold rates,
-# today's planner). Each step runs even if an earlier one failed, under
-# its own time limit (STEP_TIMEOUT seconds, default 480); the summary lists the exit codes.
+# device call (the planner as configured and on the cheapest contacts, their hold rates, the
+# ungrouped planner). At most 8 files come back per call: keep each step's outputs few.
+# Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT
+# seconds, default 480); the summary lists the exit codes.
 # STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
 set -u
 out=${OUT:-gpu-out}; mkdir -p "$out"
@@ -51,26 +52,26 @@ for g in $groups; do
     targets)
       # the open questions first: the new GPU tests, then the physics levers of #2 and #5
       run gpu_tests_new python -m pytest -q tests/test_gpu.py tests/test_narrowphase.py -k "fast_math or phase_clock or planner_actor_samples or captured_substep"
-      run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default grouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out"
+      run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default ungrouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
-      run profile_env_grouped python benchmarks/profile_env.py --device cuda --worlds 16384 --group-candidates --out "$out"
+      run profile_env_ungrouped python benchmarks/profile_env.py --device cuda --worlds 16384 --no-group-candidates --out "$out"
       run env_throughput python benchmarks/env_throughput.py --device cuda --worlds 16384 --out "$out"
-      run env_grouped python benchmarks/env_throughput.py --device cuda --worlds 16384 --group-candidates --tag grouped --out "$out"
+      run env_ungrouped python benchmarks/env_throughput.py --device cuda --worlds 16384 --no-group-candidates --tag ungrouped --out "$out"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
-      run train_planner_grouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --out "$out/planner-grouped"
+      run train_planner_ungrouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-group-candidates --out "$out/planner-ungrouped"
       # the planner on the cheapest contact setup physics_hull measures the hold rate of
-      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
+      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
       run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"  # the policy forward at the target size
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out" ;;
     levers)
-      # #5's 200k question in one device call: the planner on the cheapest contacts and on
-      # grouped candidates, then the hold rate of those contact setups, then today's planner
-      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
-      run train_planner_grouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --group-candidates --out "$out/planner-grouped"
-      run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants grouped_candidates no_multiccd_no_self_collision default --hold-sample 8 --tag hold --out "$out"
-      run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner" ;;
+      # #5's 200k question in one device call: the planner as configured (grouped candidates
+      # on CUDA), on the cheapest contacts, the hold rate of those contacts, the ungrouped planner
+      run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
+      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
+      run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default no_multiccd_no_self_collision ungrouped_candidates --hold-sample 8 --tag hold --out "$out"
+      run train_planner_ungrouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-group-candidates --out "$out/planner-ungrouped" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers)"; exit 2 ;;
   esac
 done

@@ -101,8 +101,9 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tf32", action="store_true",
                    help="float32 matmuls on TF32 tensor cores (torch.set_float32_matmul_precision('high')); "
                         "an A/B for a future config option, off in the stages today")
-    p.add_argument("--group-candidates", action="store_true",
-                   help="env.scene.group_candidates=true: MuJoCo Warp's narrow phase on type-sorted candidates")
+    p.add_argument("--group-candidates", action=argparse.BooleanOptionalAction, default=None,
+                   help="env.scene.group_candidates: MuJoCo Warp's narrow phase on type-sorted candidates "
+                        "(default: the config's, on for CUDA)")
     p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                    help="an extra hydra override of the stage config (repeatable), e.g. "
                         "+env.scene.multiccd=false; recorded in the result row")
@@ -124,8 +125,8 @@ def stage_config(stage: str, args):
     overrides = [f"preset={args.preset}", f"device={args.device}", f"env.num_worlds={args.num_worlds}",
                  f"horizon={args.horizon}", f"ppo.minibatch_size={args.minibatch}", "logger=none", "progress=false",
                  f"env.depth={str(args.depth).lower()}"]  # fmt: skip
-    if args.group_candidates:
-        overrides.append("+env.scene.group_candidates=true")
+    if args.group_candidates is not None:
+        overrides.append(f"+env.scene.group_candidates={str(args.group_candidates).lower()}")
     overrides += args.override
     if args.ppo_cuda_graph is not None:
         overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
@@ -156,12 +157,16 @@ def measure(stage: str, args) -> dict:
         result = train(parts, loop)  # the first iteration is warm-up (compilation, buffers)
     first, last = result.curve[0], result.curve[-1]  # time after the warm-up iteration only
     train_fps = (last["frames"] - first["frames"]) / max(last["time_s"] - first["time_s"], 1e-9)
+    base = parts.env
+    while not hasattr(base, "sim"):  # through the transforms to the in-hand env
+        base = base.base_env
+    grouped = base.sim.group_candidates
     parts.env.close()
     timed = result.curve[1:] or result.curve  # logged iterations after the warm-up one
     return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),
             "skill_autocast": cfg.skill.get("autocast") if "skill" in cfg else None,
             "tf32": torch.get_float32_matmul_precision() != "highest",
-            "group_candidates": args.group_candidates, "overrides": list(args.override),
+            "group_candidates": grouped, "overrides": list(args.override),
             "train_frames_per_s": train_fps,
             "env_frames_per_s": env_fps, "ratio": train_fps / env_fps,
             # the same with random actions: separates the physics of a moving hand from the policy's cost

@@ -87,3 +87,9 @@ def test_grouped_candidates_in_a_captured_substep(device):
     # (a contact-rich grasp amplifies that roundoff over later steps, so compare one substep)
     torch.testing.assert_close(dst.data.qpos, src.data.qpos, rtol=0, atol=1e-5)
     torch.testing.assert_close(dst.data.qvel, src.data.qvel, rtol=0, atol=1e-3)
+
+
+def test_grouping_defaults_on_for_cuda_only_and_an_explicit_choice_wins():
+    assert SceneConfig().groups_candidates("cuda:0") and not SceneConfig().groups_candidates("cpu")
+    assert not SceneConfig(group_candidates=False).groups_candidates("cuda")
+    assert SceneConfig(group_candidates=True).groups_candidates("cpu")

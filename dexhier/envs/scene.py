@@ -71,12 +71,13 @@ class SceneConfig:
             16,384 worlds (``benchmarks/results/physics_variants-*``). Set through
             ``mjDSBL_NATIVECCD`` on the Warp model only; classic MuJoCo, where that flag means
             something else, keeps its own default.
-        group_candidates: MuJoCo Warp only: run its narrow phase on the broad-phase
-            candidates stable-sorted by geom-pair type (``dexhier.envs.narrowphase``), so each
-            warp of a GJK/EPA kernel works on one pair type. Same contacts; wraps a private
-            MuJoCo Warp function (checked against the pinned version). Off until its speed is
-            measured on a GPU (``benchmarks/physics_variants.py --variants default
-            grouped_candidates``).
+        group_candidates: run MuJoCo Warp's narrow phase on the broad-phase candidates
+            stable-sorted by geom-pair type (``dexhier.envs.narrowphase``), so each warp of a
+            GJK/EPA kernel works on one pair type. Same contacts; wraps a private MuJoCo Warp
+            function (checked against the pinned version). ``None`` (default): on for CUDA,
+            where it gave +40 % env steps/s and +27 % planner train frames/s at the same grasp
+            hold (H200, 16,384 worlds: 322.7k against 229.8k; 203.1k against 160.0k), off on
+            the CPU (unmeasured there). See :meth:`groups_candidates`.
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS
@@ -93,7 +94,7 @@ class SceneConfig:
     multiccd: bool = True
     hull_vertices: int = MAX_HULL_VERTICES
     box_box_primitive: bool = True
-    group_candidates: bool = False
+    group_candidates: bool | None = None
 
     def __post_init__(self) -> None:
         if not self.objects:
@@ -116,6 +117,12 @@ class SceneConfig:
                              f"the issue's budget is {MAX_HULL_VERTICES}), got {self.hull_vertices}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SceneConfig.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
+
+    def groups_candidates(self, device: str) -> bool:
+        """Whether the narrow phase runs on type-sorted candidates on ``device``."""
+        if self.group_candidates is None:
+            return str(device).startswith("cuda")
+        return self.group_candidates
 
 
 @dataclass(frozen=True)

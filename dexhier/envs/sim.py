@@ -117,7 +117,8 @@ class BatchedSim:
         if scene.config.box_box_primitive:
             # Read when the narrow phase is built: box pairs go to the analytic collider.
             self.m.opt.disableflags |= mjw.DisableBit.NATIVECCD
-        if scene.config.group_candidates:
+        self.group_candidates = scene.config.groups_candidates(config.device)
+        if self.group_candidates:
             enable_grouped_candidates(self.d)
         self.data = WarpViews(self.d, DATA_VIEWS)
         self.contacts = WarpViews(self.d.contact, ("geom", "worldid", "dist"))
