@@ -139,7 +139,8 @@ def raw_sim_like(env: RotationEnv) -> BatchedSim:
     return sim
 
 
-def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving: bool, episode: int) -> float:
+def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving: bool, episode: int,
+              fault_count: torch.Tensor | None = None) -> float:
     """Graph-captured ``mujoco_warp.step`` x6 from the env's grasp states, on the env's model.
 
     The raw worlds get the env's per-world model rows (object variant and the current draw of
@@ -150,6 +151,10 @@ def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving:
     Each world goes back to its grasp every ``episode`` control steps (staggered across
     worlds): without it the objects fall out of the hand and the physics left is contact-free
     free fall, far cheaper than what the env simulates.
+
+    ``fault_count`` (a 0-d long tensor on ``device``), if given, gains the number of faulted
+    worlds (capacity overflow or non-finite state) after every step, warm-up included: the
+    raw loop does not rewind them, so this says how often the env would have.
     """
     n = env.sim.config.num_worlds
     sim = raw_sim_like(env)
@@ -164,6 +169,8 @@ def bench_raw(env: RotationEnv, *, device: str, warmup: int, iters: int, moving:
             noise.uniform_(-1.0 / 24.0, 1.0 / 24.0, generator=gen)
             sim.data.ctrl.copy_(torch.clamp(sim.data.ctrl + noise, env.joint_lo, env.joint_hi))
         sim.physics_step()
+        if fault_count is not None:
+            fault_count.add_(sim.faults().sum())
         clock.add_(1)
         sim.reset_worlds(clock % episode == 0, start_qpos, start_ctrl)
 

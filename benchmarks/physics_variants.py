@@ -100,7 +100,9 @@ def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sam
     opt = env.scene.mjm.opt
     t_env = bench_env(env, device=args.device, warmup=warmup, iters=iters)
     contacts = int(env.sim.d.nacon.numpy()[0]) / args.worlds  # after the last timed step
-    t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=32)
+    raw_faults = torch.zeros((), dtype=torch.long, device=args.device)
+    t_raw = bench_raw(env, device=args.device, warmup=warmup, iters=iters, moving=True, episode=32,
+                      fault_count=raw_faults)  # fmt: skip
     return {
         "variant": name,
         "num_worlds": args.worlds,
@@ -121,6 +123,8 @@ def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sam
                                                   batch=min(args.worlds, 8192)),
         "hold_sample_per_variant": sample,
         "sim_faults": int(env.fault_count.item()),
+        # faulted worlds summed over the raw timing's steps (random finger motion, no rewind)
+        "raw_fault_world_steps": int(raw_faults.item()),
     }
 
 
