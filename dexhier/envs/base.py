@@ -213,13 +213,14 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         return TensorDict(out, batch_size=n, device=self.device).clone()
 
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
-        if tensordict is not None and "_reset" in tensordict.keys():
+        partial = tensordict is not None and "_reset" in tensordict.keys()
+        if partial:
             self._reset_mask.copy_(tensordict.get("_reset").reshape(self.batch_size))
         else:
             self._reset_mask.fill_(True)
         self._apply_reset_options(tensordict)
         self._run_reset()
-        if self.config.stagger_episodes and not (tensordict is not None and "_reset" in tensordict.keys()):
+        if self.config.stagger_episodes and not partial:
             # outside the captured reset: its buffers keep their addresses, only the values change
             self._steps.random_(0, self.config.episode_length, generator=self._gen)
         return self._output().exclude("reward")

@@ -68,6 +68,12 @@ def save_checkpoint(state: dict, out_dir: str | Path, *, iteration: int, keep_ev
     return save_atomic(state, out_dir / LATEST)
 
 
+def checkpoint_file(path: str | Path) -> Path:
+    """``path`` itself, or a run folder's ``latest.pt``."""
+    path = Path(path)
+    return path / LATEST if path.is_dir() else path
+
+
 def resolve_resume(resume: str | None, out_dir: str | Path) -> Path | None:
     """Map the ``resume=`` option to a checkpoint path.
 
@@ -90,8 +96,7 @@ def resolve_resume(resume: str | None, out_dir: str | Path) -> Path | None:
                 raise FileNotFoundError(f"resume=latest but {path} does not exist; run without resume first")
             return None
         return path
-    path = Path(resume)
-    path = path / LATEST if path.is_dir() else path
+    path = checkpoint_file(resume)
     if not path.exists():
         raise FileNotFoundError(f"resume={resume!r}: no checkpoint at {path}")
     return path
@@ -108,8 +113,7 @@ def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu
             needs; a checkpoint without one raises a ``ValueError`` naming ``producer``, the
             script whose checkpoints hold them (e.g. "train_planner").
     """
-    path = Path(path)
-    path = path / LATEST if path.is_dir() else path
+    path = checkpoint_file(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}" + (f"; pass a {producer} checkpoint" if producer else ""))
     state = torch.load(path, map_location=map_location, weights_only=False)

@@ -32,11 +32,8 @@ def student_config(options: Mapping | None) -> StudentConfig:
 
 def build_skill(kind: str, options: Mapping | None) -> TensorDictModuleBase:
     """A fresh skill network of ``kind`` ("teacher" or "student") from its options."""
-    if kind == "teacher":
-        return make_teacher_skill(teacher_config(options))
-    if kind == "student":
-        return StudentSkill(student_config(options))
-    raise ValueError(f"skill kind={kind!r}; choose one of {SKILL_KINDS}")
+    cfg = skill_config_of({"kind": kind, "options": options})
+    return make_teacher_skill(cfg) if kind == "teacher" else StudentSkill(cfg)
 
 
 def skill_spec(kind: str, options: Mapping | None) -> dict:
@@ -75,7 +72,9 @@ def load_skill(checkpoint: str | None, *, device: torch.device, allow_untrained:
 
 
 def skill_config_of(spec: dict) -> TeacherConfig | StudentConfig:
-    """The network config of the skill of ``spec``."""
+    """The network config of the skill of ``spec`` (``{"kind", "options"}``)."""
+    if spec["kind"] not in SKILL_KINDS:
+        raise ValueError(f"skill kind={spec['kind']!r}; choose one of {SKILL_KINDS}")
     return teacher_config(spec["options"]) if spec["kind"] == "teacher" else student_config(spec["options"])
 
 
