@@ -222,3 +222,20 @@ def test_reorient_reward_success_and_noise():
     assert not out["success"][i].item()
     others = torch.arange(N) != i
     assert torch.equal(out["success"][others, 0], out["goal_distance"][others, 0] < 3.0)
+
+
+def test_reorient_goal_reached_holds_until_the_episode_resets():
+    env = ReorientEnv(ReorientConfig(num_worlds=N, scene=SCENE, goal="single", success_threshold=0.3))
+    td = env.reset()
+    assert not td["goal_reached"].any()  # goals are π/2 or π away at the start
+    _, quat = env.sim.object_pose()
+    env._goal[0] = quat[0]  # world 0's goal is where its object is: success at the next step
+    td = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    assert td["success"][0, 0] and td["goal_reached"][0, 0] and not td["goal_reached"][1:].any()
+    env._goal[0] = -env._goal[0].roll(1)  # now far away: success ends, the episode's reach stays
+    td = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    assert not td["success"][0, 0] and td["goal_reached"][0, 0]
+    reset = torch.zeros(N, 1, dtype=torch.bool)
+    reset[0] = True
+    td = env.reset(td.set("_reset", reset))
+    assert not td["goal_reached"].any()

@@ -1,4 +1,5 @@
-"""The W&B sweep files name real options of the scripts they run (hydra refuses unknown keys)."""
+"""The W&B sweep files name real options of the scripts they run (hydra refuses unknown keys and
+config-group choices)."""
 
 from __future__ import annotations
 
@@ -21,20 +22,38 @@ def test_sweep_parameters_override_the_programs_config(path):
     sweep = OmegaConf.to_container(OmegaConf.load(path), resolve=False)  # W&B's ${...} stay as text
     program = ROOT / sweep["program"]
     assert program.exists(), sweep["program"]
-    assert sweep["metric"]["name"] in ("success", "reward"), "a figure the training loop logs"
+    assert sweep["metric"]["name"] in ("episode_success", "success", "reward"), "a figure batch_metrics logs"
     overrides = [f"{k}={_first_value(v)}" for k, v in sweep["parameters"].items()]
     # the command's own overrides, as the agent passes them (its ${...} macros are W&B's)
     fixed = [c for c in sweep["command"][1:] if not (c.startswith("${") and c.endswith("}"))]
     assert any(c.startswith("skill.checkpoint=") for c in fixed), "a full planner run needs its skill"
+    config_dir = ROOT / "experiments" / "configs" / program.stem
     with pytest.MonkeyPatch.context() as env:
         env.setenv("WANDB_SWEEP_ID", "sweep1")
         env.setenv("WANDB_RUN_ID", "run7")
-        with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / program.stem),
-                                   version_base="1.3"):  # fmt: skip
-            cfg = compose("config", overrides=[*fixed, *overrides])
+        with initialize_config_dir(config_dir=str(config_dir), version_base="1.3"):
+            cfg = compose("config", overrides=[*fixed, *overrides], return_hydra_config=True)
         assert cfg.out_dir == "runs/sweeps/sweep1/run7"  # one folder per run: a fresh run refuses a used one
     for key, spec in sweep["parameters"].items():
+        if (config_dir / key).is_dir():  # a config group: every level must be one of its files
+            assert cfg.hydra.runtime.choices[key] == _first_value(spec), key
+            assert all((config_dir / key / f"{v}.yaml").exists() for v in spec["values"]), key
+            continue
         node = cfg
         for part in key.split("."):
             node = node[part]
         assert node == _first_value(spec), key
+
+
+def test_noise_levels_pair_the_papers_rotation_and_position_noise():
+    # the paper's levels: sigma_p (m) is a tenth of sigma_r (rad); stage 1 is the default
+    folder = ROOT / "experiments" / "configs" / "train_planner"
+    with initialize_config_dir(config_dir=str(folder), version_base="1.3"):
+        levels = {name: compose("config", overrides=[f"noise={name}"]).env
+                  for name in ("none", "stage1", "mid", "high")}
+        default = compose("config").env
+        direct = compose("config", overrides=["env.object_rot_noise=0.2"]).env
+    assert {k: (v.object_rot_noise, v.object_pos_noise) for k, v in levels.items()} == {
+        "none": (0.0, 0.0), "stage1": (0.05, 0.005), "mid": (0.1, 0.01), "high": (0.15, 0.015)}
+    assert (default.object_rot_noise, default.object_pos_noise) == (0.05, 0.005)
+    assert direct.object_rot_noise == 0.2  # a direct override still wins over the group

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass
 
 import torch
+from torchrl.data import Unbounded
 
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
@@ -101,7 +102,9 @@ class ReorientEnv(InHandEnv):
         config: ``ReorientConfig``.
 
     Extra keys (batch ``[N]``): ``goal_quat`` (4, wxyz), ``goal_distance`` (1, rad, ground
-    truth) and ``("info", "distance_reward")``, ``("info", "success_bonus")``.
+    truth), ``goal_reached`` (1, bool: ``success`` at some step of this episode so far, so at
+    an episode's last step it is the paper's per-episode success) and
+    ``("info", "distance_reward")``, ``("info", "success_bonus")``.
     """
 
     _reward_terms = ("distance_reward", "success_bonus")
@@ -111,13 +114,15 @@ class ReorientEnv(InHandEnv):
         self._goal = torch.zeros(cfg.num_worlds, 4, device=torch.device(cfg.device))
         self._goal[:, 0] = 1.0
         self._distance = torch.zeros(cfg.num_worlds, device=torch.device(cfg.device))
+        self._reached = torch.zeros(cfg.num_worlds, dtype=torch.bool, device=torch.device(cfg.device))
         self._axes = AXES.to(torch.device(cfg.device))
         super().__init__(cfg)
 
     def _task_specs(self) -> dict:
         n = self.batch_size
         return {"goal_quat": real_box((*n, 4), device=self.device, low=-1.0, high=1.0),
-                "goal_distance": real_box((*n, 1), device=self.device, low=0.0)}
+                "goal_distance": real_box((*n, 1), device=self.device, low=0.0),
+                "goal_reached": Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device)}
 
     def _task_reset(self, mask: torch.Tensor) -> None:
         _, quat = self.sim.object_pose()
@@ -125,6 +130,7 @@ class ReorientEnv(InHandEnv):
         goal = quat_normalize(quat_multiply(rel, quat))
         self._goal.copy_(torch.where(mask[:, None], goal, self._goal))
         self._distance.copy_(quat_distance(quat, self._goal))
+        self._reached.masked_fill_(mask, False)
 
     def _task_step(self) -> None:
         cfg = self.config
@@ -133,6 +139,7 @@ class ReorientEnv(InHandEnv):
         # a faulted world was rewound to its start pose: no success can come from that pose
         success = (self._distance < cfg.success_threshold) & ~self._faults
         self._success.copy_(success)
+        self._reached.logical_or_(success)
         terms = torch.stack([1.0 / (self._distance + cfg.reward_eps), cfg.success_bonus * success.float()], -1)
         self._terms.copy_(terms)
         self._reward.copy_(terms.sum(-1))
@@ -140,4 +147,5 @@ class ReorientEnv(InHandEnv):
             self._terminated.logical_or_(success)
 
     def _task_obs(self) -> dict[str, torch.Tensor]:
-        return {"goal_quat": self._goal, "goal_distance": self._distance[:, None]}
+        return {"goal_quat": self._goal, "goal_distance": self._distance[:, None],
+                "goal_reached": self._reached[:, None]}

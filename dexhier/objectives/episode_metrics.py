@@ -1,6 +1,7 @@
 """Per-batch training statistics from collected data ``[N, T]`` (all 0-d tensors, no sync).
 
-Reads ``("next", "reward")``, ``("next", "done")``, ``("next", "success")`` (if present), every
+Reads ``("next", "reward")``, ``("next", "done")``, ``("next", "success")`` and
+``("next", "goal_reached")`` (if present), every
 ``("next", "info", k)`` entry, and the ``RewardSum``/``StepCounter`` outputs
 ``("next", "episode_reward")`` / ``("next", "step_count")`` of finished episodes.
 """
@@ -21,8 +22,10 @@ def batch_metrics(batch: TensorDictBase) -> dict[str, torch.Tensor]:
     """Mean reward, per-term ``info`` means, success rate, sim faults and finished episodes.
 
     Returns keys ``reward``, ``info/<k>`` (mean per step; ``sim_faults`` is a count),
-    ``success``, ``episodes`` (finished in this batch), ``episode_reward``, ``episode_length``
-    (means over finished episodes; NaN when none finished).
+    ``success`` (share of steps at the goal), ``episodes`` (finished in this batch), and means
+    over the finished episodes (NaN when none finished): ``episode_reward``, ``episode_length``
+    and ``episode_success`` (share that reached the goal at some step: the paper's success rate,
+    the reorientation env's ``goal_reached``).
     """
     nxt = batch.get("next")
     out = {"reward": nxt.get("reward").float().mean()}
@@ -36,6 +39,8 @@ def batch_metrics(batch: TensorDictBase) -> dict[str, torch.Tensor]:
     out["episodes"] = done.sum()
     if "episode_reward" in nxt.keys():
         out["episode_reward"] = _masked_mean(nxt.get("episode_reward"), done)
+    if "goal_reached" in nxt.keys():
+        out["episode_success"] = _masked_mean(nxt.get("goal_reached"), done)
     if "step_count" in nxt.keys():
         out["episode_length"] = _masked_mean(nxt.get("step_count"), done)
     return out

@@ -1,10 +1,10 @@
 # W&B sweep over the planner's PPO: wandb sweep experiments/sweeps/planner.yaml; wandb agent <id>
 # Edit skill.checkpoint to your distilled student. Each run writes runs/sweeps/<sweep>/<run>;
-# under the agent W&B runs online (the sweep needs every run's metric). The metric is the
-# last logged batch's share of steps at the goal.
+# under the agent W&B runs online (the sweep needs every run's metric). The metric is the share
+# of the last logged batch's finished episodes that reached the goal (the paper's success rate).
 program: experiments/train_planner.py
 method: bayes
-metric: {name: success, goal: maximize}
+metric: {name: episode_success, goal: maximize}
 parameters:
   ppo.lr: {distribution: log_uniform_values, min: 1.0e-4, max: 1.0e-2}
   model.planner.axis_entropy_coeff: {values: [0.0, 0.003, 0.01, 0.03]}

@@ -2,6 +2,7 @@
 defaults:
   - _self_
   - preset: smoke
+  - noise: stage1           # object-pose observation noise: none | stage1 | mid | high (noise/*.yaml)
 
 stage: train_planner
 run_name: null            # W&B / CSV run name (default: the stage name)
@@ -28,8 +29,7 @@ env:
   stagger_episodes: true    # spread the first episodes over their length (each segment resets every world)
   grasp_cache: default
   joint_noise: 0.02
-  object_pos_noise: 0.005   # sigma_p (m), the paper's stage 1
-  object_rot_noise: 0.05    # sigma_r (rad)
+  # object_rot_noise / object_pos_noise: from the noise group above (or set them directly)
   goal: so3                 # so3 | single | multi
   success_threshold: 0.4
   reward_eps: 0.1
