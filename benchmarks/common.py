@@ -54,7 +54,7 @@ def write_result(name: str, device: str, rows: list[dict], out_dir: str | Path, 
     suffix = f"-{tag}" if tag else ""
     path = Path(out_dir) / f"{name}-{card_slug(device)}-{now.date().isoformat()}{suffix}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    # the float32 matmul precision of the process: "highest" unless a benchmark's --tf32 changed it
+    # the float32 matmul precision of the process as the last stage set it (each row records its own tf32)
     doc = {"benchmark": name, "device": card, "git": git_revision(), "date": now.isoformat(timespec="seconds"),
            "float32_matmul_precision": torch.get_float32_matmul_precision(), "rows": rows}
     path.write_text(json.dumps(doc, indent=2) + "\n")

@@ -7,10 +7,10 @@
 # issues' target rows only, most important first, for a lease of a few minutes (the new GPU
 # tests; ungrouped narrow-phase candidates, coarser hulls and the contact switches against
 # speed and grasp hold; the env's kernel profile with and without grouping; env steps/s and
-# the planner with and without it; the planner with TF32 matmuls; the teacher; the
-# planner's sync audit; depth at 16,384 x 64); `levers`: #5's planner target alone, for one
-# device call (the planner as configured and on the cheapest contacts, their hold rates, the
-# ungrouped planner). At most 8 files come back per call: keep each step's outputs few.
+# the planner with and without it; the planner in float32 (no bf16 skill, no TF32); the
+# teacher; the planner's sync audit; depth at 16,384 x 64); `levers`: #5's planner target
+# alone, for one device call (the planner as configured and on the cheapest contacts, their
+# hold rates, the planner in float32). At most 8 files come back per call: keep each step's outputs few.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT
 # seconds, default 480); the summary lists the exit codes.
 # STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
@@ -43,7 +43,7 @@ for g in $groups; do
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_eager python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-ppo-cuda-graph --out "$out/planner-eager"
-      run train_planner_bf16 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast bf16 --out "$out/planner-bf16" ;;
+      run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32" ;;
     profile)
       # eager updates, for the kernel breakdown (graphed ones show one replay)
       run profile_update python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage teacher --no-ppo-cuda-graph --out "$out"
@@ -61,17 +61,17 @@ for g in $groups; do
       run train_planner_ungrouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-group-candidates --out "$out/planner-ungrouped"
       # the planner on the cheapest contact setup physics_hull measures the hold rate of
       run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
-      run train_planner_tf32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --tf32 --out "$out/planner-tf32"
+      run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"  # the policy forward at the target size
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out" ;;
     levers)
-      # #5's 200k question in one device call: the planner as configured (grouped candidates
-      # on CUDA), on the cheapest contacts, the hold rate of those contacts, the ungrouped planner
+      # #5's 200k question in one device call: the planner as configured (grouped candidates on
+      # CUDA, bf16 skill, TF32), on the cheapest contacts, their hold rate, all in float32
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
       run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default no_multiccd_no_self_collision ungrouped_candidates --hold-sample 8 --tag hold --out "$out"
-      run train_planner_ungrouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-group-candidates --out "$out/planner-ungrouped" ;;
+      run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers)"; exit 2 ;;
   esac
 done

@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from common import print_table, time_per_call, write_result  # noqa: E402
 from stages.hierarchy import AUTOCAST_DTYPES  # noqa: E402
 from stages.planner import build_planner_stage  # noqa: E402
-from stages.runner import loop_config, quiet_warp  # noqa: E402
+from stages.runner import loop_config, quiet_warp, set_matmul_precision  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
 
 from dexhier.objectives import train  # noqa: E402
@@ -96,11 +96,12 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--depth", action="store_true", help="env.depth=true (needs the env's depth option)")
     p.add_argument("--ppo-cuda-graph", action=argparse.BooleanOptionalAction, default=None,
                    help="graphed PPO minibatch steps on or off (default: the preset's ppo.cuda_graph)")
-    p.add_argument("--skill-autocast", choices=sorted(AUTOCAST_DTYPES), default=None,
-                   help="planner: skill.autocast (the frozen skill in that precision)")
-    p.add_argument("--tf32", action="store_true",
-                   help="float32 matmuls on TF32 tensor cores (torch.set_float32_matmul_precision('high')); "
-                        "an A/B for a future config option, off in the stages today")
+    p.add_argument("--skill-autocast", choices=[*sorted(AUTOCAST_DTYPES), "none"], default=None,
+                   help="planner: skill.autocast, the frozen skill in that precision; none = float32 "
+                        "(default: the config's; the full preset uses bf16)")
+    p.add_argument("--tf32", action=argparse.BooleanOptionalAction, default=None,
+                   help="float32_matmul_precision=high (TF32 tensor cores) or highest "
+                        "(default: the config's; the full presets use high)")
     p.add_argument("--group-candidates", action=argparse.BooleanOptionalAction, default=None,
                    help="env.scene.group_candidates: MuJoCo Warp's narrow phase on type-sorted candidates "
                         "(default: the config's, on for CUDA)")
@@ -113,8 +114,6 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
 def parse_stage_args(p: argparse.ArgumentParser) -> argparse.Namespace:
     args = p.parse_args()
     args.preset = args.preset or ("full" if args.device.startswith("cuda") else "smoke")
-    if args.tf32:
-        torch.set_float32_matmul_precision("high")  # process-wide, this benchmark process only
     if args.skill_autocast and "planner" not in (getattr(args, "stages", None) or [getattr(args, "stage", None)]):
         p.error("--skill-autocast applies to the planner stage (the only one with a frozen skill)")
     return args
@@ -128,12 +127,15 @@ def stage_config(stage: str, args):
     if args.group_candidates is not None:
         overrides.append(f"+env.scene.group_candidates={str(args.group_candidates).lower()}")
     overrides += args.override
+    if args.tf32 is not None:
+        overrides.append(f"float32_matmul_precision={'high' if args.tf32 else 'highest'}")
     if args.ppo_cuda_graph is not None:
         overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
     if stage == "planner":
         overrides.append("skill.allow_untrained=true")
         if args.skill_autocast:
-            overrides.append(f"skill.autocast={args.skill_autocast}")
+            value = "null" if args.skill_autocast == "none" else args.skill_autocast
+            overrides.append(f"skill.autocast={value}")
     with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / STAGES[stage][0]), version_base="1.3"):
         return compose("config", overrides=overrides)
 
@@ -142,6 +144,7 @@ def build_stage(stage: str, args):
     """``(config, StageParts)`` of ``stage`` ("teacher" or "planner") at the benchmark's sizes."""
     quiet_warp()
     cfg = stage_config(stage, args)
+    set_matmul_precision(cfg)  # process-wide, as run_stage sets it: each stage row its own
     return cfg, STAGES[stage][1](cfg, torch.device(args.device))
 
 

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -77,3 +79,35 @@ def test_stage_overrides_reach_the_env_and_typos_are_refused():
     args.override = ["+env.scene.hand.selfcollision=false"]
     with pytest.raises(ValueError, match="self_collision"):
         make_env_config("rotation", stage_config("teacher", args).env, device="cpu", seed=0)
+
+
+def test_precision_flags_map_to_the_stage_config_and_the_full_preset_defaults():
+    import argparse
+
+    import pytest
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from train_throughput import (  # puts experiments/ on the path
+        add_stage_args,
+        set_matmul_precision,
+        stage_config,
+    )
+
+    p = argparse.ArgumentParser()
+    add_stage_args(p)
+    base = ["--device", "cpu", "--num-worlds", "4"]
+    full = stage_config("planner", p.parse_args([*base, "--preset", "full"]))
+    assert full.float32_matmul_precision == "high" and full.skill.autocast == "bf16"
+    fp32 = stage_config("planner", p.parse_args([*base, "--preset", "full", "--no-tf32", "--skill-autocast", "none"]))
+    assert fp32.float32_matmul_precision == "highest" and fp32.skill.autocast is None
+    smoke = stage_config("teacher", p.parse_args([*base, "--preset", "smoke"]))
+    assert smoke.float32_matmul_precision == "highest"
+    assert stage_config("teacher", p.parse_args([*base, "--preset", "smoke", "--tf32"])).float32_matmul_precision == "high"
+    before = torch.get_float32_matmul_precision()
+    try:
+        assert set_matmul_precision(full) == "high" and torch.get_float32_matmul_precision() == "high"
+        full.float32_matmul_precision = "tf32"
+        with pytest.raises(ValueError, match="highest"):
+            set_matmul_precision(full)
+    finally:
+        torch.set_float32_matmul_precision(before)

@@ -3,7 +3,7 @@
 Every stage config has the same top-level loop keys (``seed``, ``device``, ``out_dir``,
 ``resume``, ``logger``, ``total_frames``, ``horizon``, ``checkpoint_every``, ``log_every``,
 ``max_minutes``, ``progress``, ``crash_after_iteration``; optional ``exact_resume``,
-``keep_checkpoints``) plus ``env`` and its own sections.
+``keep_checkpoints``, ``float32_matmul_precision``) plus ``env`` and its own sections.
 """
 
 from __future__ import annotations
@@ -26,6 +26,22 @@ def check_device(device: str) -> torch.device:
     if dev.type == "cuda" and not torch.cuda.is_available():
         raise RuntimeError(f"device={device!r} but CUDA is not available; use device=cpu (and preset=smoke)")
     return dev
+
+
+MATMUL_PRECISIONS = ("highest", "high", "medium")
+
+
+def set_matmul_precision(cfg: DictConfig) -> str:
+    """Apply ``cfg.float32_matmul_precision`` (default "highest") process-wide and return it.
+
+    "high" lets float32 matmuls run on TF32 tensor cores (CUDA): ~10 bits of mantissa in the
+    products, float32 accumulation. The full presets use it; the smoke presets keep "highest".
+    """
+    precision = str(cfg.get("float32_matmul_precision", "highest"))
+    if precision not in MATMUL_PRECISIONS:
+        raise ValueError(f"float32_matmul_precision={precision!r}; choose one of {MATMUL_PRECISIONS}")
+    torch.set_float32_matmul_precision(precision)
+    return precision
 
 
 def quiet_warp() -> None:
@@ -54,6 +70,7 @@ def run_stage(cfg: DictConfig, build: Callable[[DictConfig, torch.device], Stage
     quiet_warp()
     device = check_device(str(cfg.device))
     resolve_resume(cfg.resume, cfg.out_dir)  # a refused out_dir or a missing checkpoint fails before the build
+    set_matmul_precision(cfg)
     torch.manual_seed(int(cfg.seed))
     parts = build(cfg, device)
     frames_per_batch = int(cfg.env.num_worlds) * int(cfg.horizon)

@@ -8,6 +8,7 @@ run_name: null            # W&B / CSV run name (default: the stage name)
 wandb_project: dexhier
 seed: 0
 device: cpu
+float32_matmul_precision: highest   # highest | high (TF32 tensor cores on CUDA) | medium: torch.set_float32_matmul_precision
 out_dir: runs/${stage}/seed${seed}   # one folder per seed; a fresh run refuses a folder holding a checkpoint
 resume: null              # null | auto | latest | path of a checkpoint (or its folder)
 logger: auto              # auto (wandb if installed, else csv) | wandb | csv | none

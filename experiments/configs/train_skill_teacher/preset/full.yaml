@@ -1,6 +1,7 @@
 # @package _global_
 # One GPU, HORA's setting: 16,384 worlds, horizon 8, minibatch 32,768, 5 epochs.
 device: cuda
+float32_matmul_precision: high   # TF32 matmuls: teacher 263.7k -> 280.2k, planner 208.4k -> 213.4k train frames/s (H100, 59a86a2)
 total_frames: 1_500_000_000
 horizon: 8
 checkpoint_every: 250   # 32.8M frames per segment, about 3 min at 200k frames/s
