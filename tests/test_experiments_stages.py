@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +21,8 @@ from stages.estimator import build_estimator_stage  # noqa: E402
 from stages.planner import build_planner_stage  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
+
+from dexhier.objectives import stage_collector  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWarning", "ignore::DeprecationWarning")
 
@@ -59,7 +62,16 @@ def test_a_fresh_run_refuses_a_used_folder_and_a_misfit_resume_names_the_changed
     with pytest.raises(ValueError, match=r"model\.teacher\.actor_hidden: \[64, 64\] -> \[32, 32\]"):
         run_stage(_cfg("train_skill_teacher", out, "resume=auto", "model.teacher.actor_hidden=[32,32]"),
                   build_teacher_stage)  # fmt: skip
+    # the networks fit but a hyperparameter changed: half of it would come from the checkpoint
+    with pytest.raises(ValueError, match=r"ppo\.lr: 0\.005 -> 0\.001.*start a new run"):
+        run_stage(_cfg("train_skill_teacher", out, "resume=auto", "ppo.lr=1e-3"), build_teacher_stage)
     assert ((out / "latest.pt").read_bytes(), (out / "config.yaml").read_text()) == before  # nothing lost
+    # a run-control option may change: a longer run (in a copy; later tests read this teacher)
+    longer = runs / "teacher-longer"
+    shutil.copytree(out, longer)
+    result = run_stage(_cfg("train_skill_teacher", longer, "resume=auto", "total_frames=160", "max_minutes=5"),
+                       build_teacher_stage)  # fmt: skip
+    assert result.iterations == 5 and _last(longer)["iteration"] == 5
 
 
 def test_distill_from_teacher_checkpoint_lowers_latent_loss(runs):
@@ -155,6 +167,24 @@ def test_planner_stage_collects_with_a_bf16_skill():
         parts.env.close()
     with pytest.raises(ValueError, match="skill.autocast='fp8'"):
         autocast_dtype("fp8")
+
+
+def test_planner_ablation_without_residual_trains():
+    """The paper's "no residual" ablation: no Gaussian head, so the bounds penalty is off (with
+    a warning) and a whole PPO update runs on the categorical axis head alone."""
+    from test_ppo_loss import stage_learner_and_minibatch
+
+    with pytest.warns(UserWarning, match="bounds_coeff"):
+        parts, _ = stage_learner_and_minibatch("planner", "cpu", 4, "model.planner.use_residual=false")
+    try:
+        assert parts.learner.loss.bounds_coeff == 0.0
+        collector = stage_collector(parts, frames_per_batch=4 * 8, total_frames=4 * 8)
+        batch = next(iter(collector))
+        collector.shutdown(close_env=False)
+        out = parts.learner.update(batch)
+        assert torch.isfinite(out["loss_objective"]) and ("plan", "residual") not in batch.keys(True)
+    finally:
+        parts.env.close()
 
 
 def test_quiet_warp_silences_the_kernel_load_log():

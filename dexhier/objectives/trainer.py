@@ -190,6 +190,16 @@ def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict]
     return checkpoint
 
 
+# Options a resumed run may change: they steer the run (how long, where to log), not its result.
+RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes", "logger", "progress", "log_every",
+                              "run_name", "wandb_project", "crash_after_iteration", "keep_checkpoints"})
+
+
+def _changed_options(state: dict, loop: LoopConfig) -> list[str]:
+    diff = config_differences(state.get("config") or {}, loop.config or {})
+    return [d for d in diff if d.split(":", 1)[0].split(".", 1)[0] not in RUN_CONTROL_KEYS]
+
+
 def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path | None]:
     path = resolve_resume(loop.resume, loop.out_dir)
     if path is None:
@@ -200,13 +210,21 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path 
         for name, module in parts.modules.items():
             module.load_state_dict(state["modules"][name])
     except (RuntimeError, KeyError) as err:
-        diff = config_differences(state.get("config") or {}, loop.config or {})
         raise ValueError(
             f"cannot resume from {path}: its networks do not fit this run's ({type(err).__name__}: "
             f"{str(err).splitlines()[0]}). Config keys that differ (checkpoint -> now): "
-            f"{'; '.join(d for d in diff if 'resume' not in d) or 'none recorded'}. Resume with the "
+            f"{'; '.join(_changed_options(state, loop)) or 'none recorded'}. Resume with the "
             "checkpoint's settings, or start a new run in another out_dir."
         ) from err
+    changed = _changed_options(state, loop)
+    if changed:
+        # the optimizer, the learning rate and the env's seeding come from the checkpoint: a changed
+        # hyperparameter would be half applied, and the run would match neither configuration
+        raise ValueError(
+            f"cannot resume from {path} with other options; resume= continues the same run. Differing "
+            f"(checkpoint -> now): {'; '.join(changed)}. Only {', '.join(sorted(RUN_CONTROL_KEYS))} may "
+            "change on resume; to change the others, start a new run in another out_dir."
+        )
     if not state.get("exact_resume", True):
         warnings.warn(f"{path} was written mid-segment (wall-clock stop): the resumed run restarts the env there "
                       "and will not match an uninterrupted run bit for bit", stacklevel=2)

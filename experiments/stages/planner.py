@@ -3,11 +3,14 @@
 Config sections: ``env`` (reorient env), ``skill`` (``checkpoint``, ``kind`` and
 ``allow_untrained`` for smoke runs, ``options`` for an untrained one), ``model.planner``
 (``PlannerConfig``: inputs, residual, feedback, entropy per head), ``ppo`` (its
-``entropy_coeff`` is replaced by the planner's per-head weights). Saved modules: ``planner``,
+``entropy_coeff`` is replaced by the planner's per-head weights; without a residual its
+``bounds_coeff`` is 0, with a warning). Saved modules: ``planner``,
 ``critic``, ``skill``; ``extra`` holds the specs stage 2 and ``evaluate`` rebuild them from.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import torch
 from omegaconf import DictConfig
@@ -27,7 +30,13 @@ def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     policy = make_hierarchy(cfg.model.planner, skill, skill_spec=spec, device=device, skill_autocast=cfg.skill.autocast)
     env = hierarchy_env(cfg.env, policy=policy, skill_spec=spec, device=device, seed=int(cfg.seed))
     critic = planner_critic(policy.config).to(device)
-    ppo = dataclass_from(PPOConfig, cfg.ppo, entropy_coeff=policy.config.entropy_coeffs())
+    fixed = {"entropy_coeff": policy.config.entropy_coeffs()}
+    if not policy.config.use_residual and float(cfg.ppo.bounds_coeff) > 0:
+        # the bounds penalty is on the residual's Gaussian means: without a residual there are none
+        warnings.warn("model.planner.use_residual=false: no Gaussian head, so ppo.bounds_coeff="
+                      f"{cfg.ppo.bounds_coeff} has nothing to bound and is set to 0", stacklevel=2)
+        fixed["bounds_coeff"] = 0.0
+    ppo = dataclass_from(PPOConfig, cfg.ppo, **fixed)
     learner = PPOLearner(policy.planner, critic, config=ppo,
                          frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon), device=device)  # fmt: skip
     return StageParts(env=env, policy=policy, learner=learner,
