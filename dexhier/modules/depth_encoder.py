@@ -44,6 +44,9 @@ class DepthEncoderConfig:
                 "channels, kernels and strides must be non-empty and of equal length, got "
                 f"{len(self.channels)}, {len(self.kernels)}, {len(self.strides)}"
             )
+        for name in ("channels", "kernels", "strides"):
+            if min(getattr(self, name)) < 1:
+                raise ValueError(f"DepthEncoderConfig.{name} must all be >= 1, got {getattr(self, name)}")
         check_activation(self.activation)
 
     @property

@@ -68,7 +68,8 @@ class EstimatorConfig:
     ff_dim: int = 128
 
     def __post_init__(self):
-        for name in ("num_joints", "latent_dim", "window", "pose_history", "num_layers", "ff_dim"):
+        for name in ("num_joints", "latent_dim", "window", "pose_history", "d_model", "num_heads", "num_layers",
+                     "ff_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"EstimatorConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.d_model % self.num_heads:

@@ -92,6 +92,9 @@ class PlannerConfig:
             raise ValueError("PlannerConfig.history_steps, num_joints and latent_dim must be >= 1")
         if self.residual_init_std <= 0:
             raise ValueError(f"PlannerConfig.residual_init_std must be > 0, got {self.residual_init_std}")
+        if self.axis_entropy_coeff < 0 or self.residual_entropy_coeff < 0:
+            raise ValueError("PlannerConfig.axis_entropy_coeff and residual_entropy_coeff must be >= 0 (a negative "
+                             f"weight rewards certainty), got {self.axis_entropy_coeff}, {self.residual_entropy_coeff}")
         check_widths(self.hidden, field="PlannerConfig.hidden")
         check_activation(self.activation, field="PlannerConfig.activation")
 

@@ -77,7 +77,7 @@ class StudentConfig:
     activation: str = "elu"
 
     def __post_init__(self):
-        for name in ("num_joints", "history_steps", "latent_dim", "num_layers", "ff_dim"):
+        for name in ("num_joints", "history_steps", "latent_dim", "d_model", "num_heads", "num_layers", "ff_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"StudentConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.d_model % self.num_heads:

@@ -21,6 +21,17 @@ import torch
 LATEST = "latest.pt"
 
 
+def _read_umask() -> int:
+    # os.umask can only be read by setting it: do it once, at import, before any thread (a
+    # logger's) could create a file in the moment the mask is 0
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
 def git_revision(cwd: str | Path | None = None) -> str:
     """Short revision of the repository at ``cwd`` (default: this package's), or "unknown".
 
@@ -50,14 +61,24 @@ def save_atomic(obj: Any, path: str | Path) -> Path:
             handle.flush()
             os.fsync(handle.fileno())
         # mkstemp makes the file private (0600); give it the mode an ordinary file gets here
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _fsync_dir(path.parent)  # the rename itself survives a power loss
     return path
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # a platform without directory handles (Windows): the rename is all there is
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def save_checkpoint(state: dict, out_dir: str | Path, *, iteration: int, keep_every: bool = True) -> Path:

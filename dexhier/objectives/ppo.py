@@ -4,8 +4,11 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
 ``Collector`` returns it over an already-batched env):
 
 1. GAE (γ, λ) with the critic on the root and ``"next"`` observations. TorchRL's GAE
-   bootstraps from ``("next", "terminated")``, so a truncated episode (timeout, a sim fault)
-   keeps the value of its last observation, and ``("next", "done")`` cuts the trace.
+   bootstraps from ``("next", "terminated")``, so a timed-out episode keeps the value of its
+   last observation, and ``("next", "done")`` cuts the trace. A sim fault is truncated too,
+   but its world is rewound to its episode's start before it is observed, so that one step
+   bootstraps from the start state's value (faults are rare: 1 in the ~16M logged frames of the
+   2026-12-17 teacher run; there is no valid post-fault state to bootstrap from).
 2. Optional value normalisation (``value_norm``): the critic learns running-normalised returns.
 3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
    ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads),

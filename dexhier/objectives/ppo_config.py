@@ -11,8 +11,9 @@ class PPOConfig:
 
     Args:
         lr: initial Adam learning rate.
-        adaptive_kl: adapt the learning rate to ``target_kl`` after every epoch (HORA's
-            schedule, see ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
+        adaptive_kl: adapt the learning rate to ``target_kl`` after every epoch (HORA's rule,
+            see ``adaptive_lr.AdaptiveKLLearningRate``; its KL is measured against the
+            collecting policy, HORA's against the previous epoch's); off: constant ``lr``.
         target_kl: the KL the schedule aims for.
         kl_lr_factor: the schedule's step: the rate is divided by it above 2·target and
             multiplied by it below target/2 (HORA: 1.5).
