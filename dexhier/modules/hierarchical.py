@@ -108,12 +108,21 @@ class HierarchicalPolicy(TensorDictModuleBase):
         self.skill = skill.requires_grad_(False).eval()
         self.state_source = state_source or PlannerStateSource(source="noisy")
         self.estimator = estimator
-        inner = [*(estimator.in_keys if estimator else []), *self.state_source.in_keys, *planner.in_keys]
-        self.in_keys = list(dict.fromkeys([*inner, *skill.in_keys]))
-        self.out_keys = [
-            keys.ACTION, keys.PLAN_AXIS, keys.PLAN_RESIDUAL, keys.PLAN_ROT_AXIS,
-            keys.SKILL_ACTION, keys.SKILL_Z, *self._next_state_keys(),
-        ]  # fmt: skip
+        stages = [*([estimator] if estimator else []), self.state_source, planner, self.skill]
+        self.in_keys = self._leaf_in_keys(stages)
+        self.out_keys = list(dict.fromkeys([
+            keys.ACTION, keys.PLAN_ROT_AXIS, *(k for m in stages for k in m.out_keys), *self._next_state_keys(),
+        ]))  # fmt: skip
+
+    @staticmethod
+    def _leaf_in_keys(stages: list) -> list:
+        """What the caller must provide: every stage's inputs less what an earlier stage writes.
+        ``"rot_axis"`` is the planner's choice and ``"params"`` its distribution's own inputs."""
+        produced, leaves = {keys.ROT_AXIS, "params"}, []
+        for module in stages:
+            leaves += [k for k in module.in_keys if k not in produced and k not in leaves]
+            produced.update(module.out_keys)
+        return leaves
 
     def _next_state_keys(self) -> list:
         state = [HIST_PREV_AXIS, PREV_SKILL_Z] + ([HIST_PREV_RESIDUAL] if self.config.use_residual else [])
