@@ -33,9 +33,6 @@ from dexhier.modules import keys
 from dexhier.modules.hierarchical import HierarchicalPolicy
 from dexhier.modules.recurrent import IS_INIT
 
-# Keys the hierarchy computes itself; never deployment inputs.
-_INTERNAL_KEYS = {keys.ROT_AXIS, keys.PLAN_OBS, "params"}
-
 
 class DeployablePolicy(nn.Module):
     """Tensor-level, deterministic hierarchy (see the module docstring).
@@ -59,9 +56,7 @@ class DeployablePolicy(nn.Module):
 
     @staticmethod
     def _leaf_inputs(policy: HierarchicalPolicy, recurrent: list) -> list:
-        produced = {keys.history_key(k) for k in (keys.PLANNER_OBJECT_POS, keys.PLANNER_OBJECT_QUAT)}
-        produced |= set(policy.estimator.out_keys) if policy.estimator is not None else set()
-        inputs = [k for k in policy.in_keys if k not in _INTERNAL_KEYS and k not in produced]
+        inputs = list(policy.in_keys)  # its leaf inputs: what no stage of the hierarchy writes itself
         # The recurrent windows are inputs too (fed back from the previous step's outputs).
         state = [k[1:] if len(k) > 2 else k[1] for k in recurrent]
         return list(dict.fromkeys(inputs + [k for k in state if k not in inputs] + [IS_INIT]))
