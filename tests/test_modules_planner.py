@@ -324,3 +324,14 @@ def test_sync_free_categorical_samples_the_categorical_distribution():
         warnings.simplefilter("error")
         out = actor(td.clone())
     assert out["plan", "axis"].item() == dist.dists[("plan", "axis")].logits.argmax(-1).item()
+
+
+def test_an_estimator_beside_a_noisy_state_source_is_refused():
+    cfg = PlannerConfig()
+    estimator = StateEstimator(EstimatorConfig())
+    policy = HierarchicalPolicy(make_planner_actor(cfg), make_teacher_skill(), config=cfg,
+                                estimator=estimator)  # fmt: skip
+    assert policy.state_source.source == "estimate"  # the default follows the estimator
+    with pytest.raises(ValueError, match="never read"):
+        HierarchicalPolicy(make_planner_actor(cfg), make_teacher_skill(), config=cfg,
+                           estimator=estimator, state_source=PlannerStateSource(source="noisy"))  # fmt: skip

@@ -80,8 +80,10 @@ class HierarchicalPolicy(TensorDictModuleBase):
         skill: a skill module reading ``"rot_axis"`` and writing ``("skill", "action")`` and
             ``("skill", "z")`` (``make_teacher_skill`` or ``StudentSkill``); it is frozen here.
         config: the planner's :class:`PlannerConfig` (history length, residual switch).
-        state_source: where the planner's object state comes from (default: noisy).
-        estimator: optional ``StateEstimator`` run first (then use ``source="estimate"``).
+        state_source: where the planner's object state comes from (default: the estimate when
+            an ``estimator`` is given, else the noisy observation).
+        estimator: optional ``StateEstimator`` run first; the planner then reads its estimate
+            (a ``"noisy"`` source beside an estimator is refused: it would run unread).
         skill_dtype: run the frozen skill under ``torch.autocast`` in this dtype
             (``torch.bfloat16`` or ``torch.float16``; None: full precision). Its outputs are cast
             back to float32, so specs, buffers and the planner's loss are unchanged; only the
@@ -106,7 +108,12 @@ class HierarchicalPolicy(TensorDictModuleBase):
         self.config = config
         self.planner = planner
         self.skill = skill.requires_grad_(False).eval()
-        self.state_source = state_source or PlannerStateSource(source="noisy")
+        if state_source is None:
+            state_source = PlannerStateSource(source="noisy" if estimator is None else "estimate")
+        if estimator is not None and state_source.source != "estimate":
+            raise ValueError(f"an estimator is given but state_source reads {state_source.source!r}: the estimate "
+                             "would be computed and never read; drop state_source (or the estimator)")
+        self.state_source = state_source
         self.estimator = estimator
         stages = [*([estimator] if estimator else []), self.state_source, planner, self.skill]
         self.in_keys = self._leaf_in_keys(stages)

@@ -26,7 +26,6 @@ from dexhier.modules import (
     HeuristicPlanner,
     HierarchicalPolicy,
     PlannerConfig,
-    PlannerStateSource,
     StateEstimator,
 )
 from dexhier.modules.estimator import EstimatorConfig
@@ -77,10 +76,8 @@ def heuristic_policy(skill, planner_cfg: PlannerConfig, threshold: float, device
                      estimator: StateEstimator | None = None) -> HierarchicalPolicy:
     """The heuristic planner over ``skill`` with the learnt planner's config (its history and
     latent widths); with ``estimator`` it reads the estimate (stage 2)."""
-    source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
     planner = PlannerStateHeuristic(HeuristicPlanner(success_threshold=threshold))
-    return HierarchicalPolicy(planner, skill, config=planner_cfg, state_source=source,
-                              estimator=estimator).to(device)
+    return HierarchicalPolicy(planner, skill, config=planner_cfg, estimator=estimator).to(device)
 
 
 def estimator_from(checkpoint: str, device) -> StateEstimator:

@@ -68,8 +68,7 @@ def make_hierarchy(planner_options: Mapping | None, skill: TensorDictModuleBase,
         raise ValueError(f"model.estimator.latent_dim={estimator.config.latent_dim} but the skill's z has "
                          f"{latent} entries; set model.estimator.latent_dim={latent}")
     cfg = dataclass_from(PlannerConfig, planner_options, latent_dim=latent)
-    source = PlannerStateSource(source="estimate" if estimator is not None else "noisy")
-    return HierarchicalPolicy(make_planner_actor(cfg), skill, config=cfg, state_source=source, estimator=estimator,
+    return HierarchicalPolicy(make_planner_actor(cfg), skill, config=cfg, estimator=estimator,
                               skill_dtype=autocast_dtype(skill_autocast)).to(device)  # fmt: skip
 
 
