@@ -335,3 +335,9 @@ def test_an_estimator_beside_a_noisy_state_source_is_refused():
     with pytest.raises(ValueError, match="never read"):
         HierarchicalPolicy(make_planner_actor(cfg), make_teacher_skill(), config=cfg,
                            estimator=estimator, state_source=PlannerStateSource(source="noisy"))  # fmt: skip
+
+
+def test_a_hierarchy_config_other_than_the_planners_is_refused():
+    with pytest.raises(ValueError, match="planner was built for"):
+        HierarchicalPolicy(make_planner_actor(PlannerConfig(history_steps=6)), make_teacher_skill(),
+                           config=PlannerConfig(history_steps=2))  # fmt: skip

@@ -55,6 +55,7 @@ from dexhier.modules.planner_inputs import (
     HIST_PREV_RESIDUAL,
     PREV_SKILL_Z,
     PlannerConfig,
+    PlannerFeatures,
 )
 from dexhier.modules.recurrent import (
     IS_INIT,
@@ -104,6 +105,11 @@ class HierarchicalPolicy(TensorDictModuleBase):
         super().__init__()
         if skill_dtype not in (None, torch.bfloat16, torch.float16):
             raise ValueError(f"skill_dtype must be None, torch.bfloat16 or torch.float16, got {skill_dtype}")
+        built_for = [m.config for m in planner.modules() if isinstance(m, PlannerFeatures)]
+        if built_for and built_for[0] != config:
+            # a shorter window here than the planner reads would be padded silently by last_steps
+            raise ValueError(f"the planner was built for {built_for[0]} but config is {config}: pass the "
+                             "PlannerConfig the planner was made with")
         self.skill_dtype = skill_dtype
         self.config = config
         self.planner = planner
