@@ -224,6 +224,7 @@ def test_estimator_recursion_and_state_source(batch):
     # Recursion: the next step reads the written state and its last input pose is ŝ_t.
     nxt = synthetic_obs(batch, seed=1)
     nxt["prev_skill", "z"] = torch.zeros(batch, 8)
+    nxt["is_init"] = torch.zeros(batch, 1, dtype=torch.bool)  # the episode goes on (InitTracker's flag)
     nxt.update(out["next"])
     with torch.no_grad():
         est.head.bias.add_(0.01)
@@ -341,3 +342,14 @@ def test_a_hierarchy_config_other_than_the_planners_is_refused():
     with pytest.raises(ValueError, match="planner was built for"):
         HierarchicalPolicy(make_planner_actor(PlannerConfig(history_steps=6)), make_teacher_skill(),
                            config=PlannerConfig(history_steps=2))  # fmt: skip
+
+
+def test_a_window_without_is_init_is_refused():
+    # the primer's zero windows read as real history would pin the estimate to a zero quaternion
+    est = StateEstimator(EstimatorConfig(d_model=32, num_layers=1, ff_dim=64))
+    td = synthetic_obs(2)
+    td["prev_skill", "z"] = torch.zeros(2, 8)
+    nxt = synthetic_obs(2, seed=1).update(est(td)["next"])
+    nxt["prev_skill", "z"] = torch.zeros(2, 8)
+    with pytest.raises(KeyError, match="InitTracker"):
+        est(nxt)

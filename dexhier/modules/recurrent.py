@@ -57,15 +57,21 @@ def read_window(
     """The window at ``key`` ``[B, steps, *F]``, robust to a missing key or a fresh episode.
 
     A missing key (first call without a primer) gives ``reset_value`` repeated; rows flagged by
-    ``"is_init"`` are reset the same way.
+    ``"is_init"`` are reset the same way. A window without ``"is_init"`` beside it is refused
+    (``KeyError``): its rows could not be told fresh from continuing.
     """
     window = tensordict.get(key, None)
     if window is None:
         window = reset_value.unsqueeze(1).expand(-1, steps, *reset_value.shape[1:]).clone()
         tensordict.set(key, window)
         return window
-    window = window.to(reset_value.dtype)
-    window = reset_window(window, reset_value, tensordict.get(IS_INIT, None))
+    is_init = tensordict.get(IS_INIT, None)
+    if is_init is None:
+        # without it a fresh episode would read the primer's zeros (or the last episode's
+        # frames) as real history: e.g. the estimator's zero quaternion, a fixed point
+        raise KeyError(f"{key!r} is present but 'is_init' is not: add torchrl.envs.InitTracker() to the env "
+                       "(before the primers), or pass is_init with the windows")
+    window = reset_window(window.to(reset_value.dtype), reset_value, is_init)
     # Store what was used, so a loss re-evaluating the module on collected data sees it.
     tensordict.set(key, window)
     return window
