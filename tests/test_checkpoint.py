@@ -60,3 +60,6 @@ def test_config_differences_lists_changed_added_and_removed_leaves():
     assert config_differences(old, new) == [
         "lr: '<absent>' -> 0.001", "model.act: 'elu' -> '<absent>'", "model.hidden: [64, 64] -> [32, 32]",
     ]  # fmt: skip
+    # options newer than the old config left out (a resume warns about those, refuses the rest)
+    assert config_differences(old, new, added=False) == ["model.act: 'elu' -> '<absent>'",
+                                                         "model.hidden: [64, 64] -> [32, 32]"]  # fmt: skip

@@ -69,8 +69,12 @@ def test_a_fresh_run_refuses_a_used_folder_and_a_misfit_resume_names_the_changed
     # a run-control option may change: a longer run (in a copy; later tests read this teacher)
     longer = runs / "teacher-longer"
     shutil.copytree(out, longer)
-    result = run_stage(_cfg("train_skill_teacher", longer, "resume=auto", "total_frames=160", "max_minutes=5"),
-                       build_teacher_stage)  # fmt: skip
+    state = _last(longer)
+    del state["config"]["float32_matmul_precision"]  # as if written before that option existed
+    torch.save(state, longer / "latest.pt")
+    with pytest.warns(UserWarning, match="predates these options.*float32_matmul_precision"):
+        result = run_stage(_cfg("train_skill_teacher", longer, "resume=auto", "total_frames=160", "max_minutes=5"),
+                           build_teacher_stage)  # fmt: skip
     assert result.iterations == 5 and _last(longer)["iteration"] == 5
 
 

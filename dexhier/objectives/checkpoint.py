@@ -150,13 +150,18 @@ def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu
     return state
 
 
-def config_differences(old: dict, new: dict, prefix: str = "") -> list[str]:
-    """``"key: old -> new"`` for every leaf of two nested config dicts that differs."""
+ABSENT = "<absent>"  # a key one of two compared configs does not have
+
+
+def config_differences(old: dict, new: dict, prefix: str = "", *, added: bool = True) -> list[str]:
+    """``"key: old -> new"`` for every leaf of two nested config dicts that differs.
+
+    ``added=False`` leaves out the keys only ``new`` has (options newer than ``old``)."""
     out = []
     for key in sorted(set(old) | set(new), key=str):
-        a, b, name = old.get(key, "<absent>"), new.get(key, "<absent>"), f"{prefix}{key}"
+        a, b, name = old.get(key, ABSENT), new.get(key, ABSENT), f"{prefix}{key}"
         if isinstance(a, dict) and isinstance(b, dict):
-            out += config_differences(a, b, f"{name}.")
-        elif a != b:
+            out += config_differences(a, b, f"{name}.", added=added)
+        elif a != b and (added or key in old):
             out.append(f"{name}: {a!r} -> {b!r}")
     return out

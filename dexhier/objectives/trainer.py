@@ -195,8 +195,8 @@ RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes"
                               "run_name", "wandb_project", "crash_after_iteration", "keep_checkpoints"})
 
 
-def _changed_options(state: dict, loop: LoopConfig) -> list[str]:
-    diff = config_differences(state.get("config") or {}, loop.config or {})
+def _changed_options(state: dict, loop: LoopConfig, *, added: bool = True) -> list[str]:
+    diff = config_differences(state.get("config") or {}, loop.config or {}, added=added)
     return [d for d in diff if d.split(":", 1)[0].split(".", 1)[0] not in RUN_CONTROL_KEYS]
 
 
@@ -216,7 +216,11 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path 
             f"{'; '.join(_changed_options(state, loop)) or 'none recorded'}. Resume with the "
             "checkpoint's settings, or start a new run in another out_dir."
         ) from err
-    changed = _changed_options(state, loop)
+    changed = _changed_options(state, loop, added=False)
+    newer = sorted(set(_changed_options(state, loop)) - set(changed))
+    if newer:  # options this version has and the checkpoint's did not: their values apply from here on
+        warnings.warn(f"{path} predates these options, which the resumed run now applies: {'; '.join(newer)}",
+                      stacklevel=2)
     if changed:
         # the optimizer, the learning rate and the env's seeding come from the checkpoint: a changed
         # hyperparameter would be half applied, and the run would match neither configuration
