@@ -12,7 +12,7 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase, RewardSum, StepCounter, TransformedEnv
 
 from dexhier.modules.skill_ppo import make_skill_ppo_actor
-from dexhier.objectives import LoopConfig, PPOConfig, PPOLearner, StageParts, train
+from dexhier.objectives import LoopConfig, PPOConfig, PPOLearner, StageParts, stage_collector, train
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
 
 
@@ -328,3 +328,19 @@ def test_horas_constants_are_options_that_reach_the_loss_and_the_schedule():
         PPOConfig(kl_lr_factor=1.0)
     with pytest.raises(ValueError, match="bounds_limit must be > 0"):
         PPOConfig(bounds_limit=0.0)
+
+
+@pytest.mark.parametrize("scope", ["batch", "minibatch"])
+def test_advantages_are_standardised_over_the_batch_or_per_minibatch(scope):
+    parts = _parts(4, 8, PPOConfig(minibatch_size=16, advantage_norm_scope=scope))
+    collector = stage_collector(parts, frames_per_batch=32, total_frames=32)
+    batch = next(iter(collector))
+    collector.shutdown(close_env=False)
+    adv = parts.learner.compute_advantage(batch).get("advantage")
+    if scope == "batch":  # HORA: once over the collected batch; the loss leaves it as it is
+        assert abs(adv.mean().item()) < 1e-5 and abs(adv.std().item() - 1) < 1e-4
+        assert not parts.learner.loss.normalize_advantage
+    else:  # the raw advantages; the loss standardises each minibatch
+        assert abs(adv.std().item() - 1) > 1e-3 and parts.learner.loss.normalize_advantage
+    with pytest.raises(ValueError, match="advantage_norm_scope"):
+        PPOConfig(advantage_norm_scope="epoch")

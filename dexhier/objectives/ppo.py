@@ -12,7 +12,7 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
 2. Optional value normalisation (``value_norm``): the critic learns running-normalised returns.
 3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
    ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads),
-   per-minibatch advantage standardisation, clipped value loss, global gradient clipping and,
+   advantages standardised over the batch (HORA) or per minibatch, clipped value loss, global gradient clipping and,
    optionally, HORA's adaptive-KL rate, stepped once per epoch on the epoch's mean ``"kl"``
    (``SyncFreeClipPPOLoss``; HORA measures its KL against the previous epoch's policy,
    here it is against the collecting one).
@@ -60,7 +60,8 @@ def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, con
         actor, critic, clip_epsilon=config.clip_epsilon, entropy_bonus=config.uses_entropy,
         entropy_coeff=config.entropy_coeff if config.uses_entropy else None,
         critic_coeff=0.5 * config.critic_coeff,  # HORA's 0.5·coeff·(v − R)²; TorchRL's "l2" has no ½
-        loss_critic_type="l2", normalize_advantage=config.normalize_advantage,
+        loss_critic_type="l2",
+        normalize_advantage=config.normalize_advantage and config.advantage_norm_scope == "minibatch",
         clip_value=config.clip_epsilon if config.clip_value else None,
         functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
         # HORA's bounds loss is ours alone (TorchRL's class, for comparisons, has none)
@@ -125,8 +126,12 @@ class PPOLearner:
 
     @torch.no_grad()
     def compute_advantage(self, batch: TensorDictBase) -> TensorDictBase:
-        """GAE on ``batch`` [N, T] in place; with value normalisation also the normalised keys."""
+        """GAE on ``batch`` [N, T] in place; with value normalisation also the normalised keys,
+        and the batch-wide advantage standardisation (``advantage_norm_scope="batch"``)."""
         self.gae(batch)
+        if self.config.normalize_advantage and self.config.advantage_norm_scope == "batch":
+            adv = batch.get("advantage")
+            batch.set("advantage", (adv - adv.mean()) / adv.std().clamp_min(1e-8))
         if self.value_norm is not None:
             self.value_norm.update(batch.get("value_target"))
             batch.set(NORM_TARGET, self.value_norm.normalize(batch.get("value_target")))

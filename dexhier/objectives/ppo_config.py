@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+ADVANTAGE_NORM_SCOPES = ("batch", "minibatch")
+
 
 @dataclass
 class PPOConfig:
@@ -30,7 +32,9 @@ class PPOConfig:
             (HORA: 1e-4; 0: off; see ``ppo_loss``).
         bounds_limit: where that penalty starts (HORA: 1.1, just outside the [-1, 1] actions).
         max_grad_norm: global gradient-norm clip.
-        normalize_advantage: standardise advantages per minibatch.
+        normalize_advantage: standardise the advantages (to mean 0, std 1).
+        advantage_norm_scope: over what: ``"batch"``, each collected batch once, before its
+            minibatches (HORA), or ``"minibatch"``, each minibatch (TorchRL's ``ClipPPOLoss``).
         normalize_value: learn the value in running-normalised return units.
         value_norm_momentum: update rate of the return statistics (0 < m ≤ 1).
         cuda_graph: replay each minibatch step (loss, backward, clipping, Adam) as
@@ -56,6 +60,7 @@ class PPOConfig:
     bounds_limit: float = 1.1
     max_grad_norm: float = 1.0
     normalize_advantage: bool = True
+    advantage_norm_scope: str = "batch"
     normalize_value: bool = True
     value_norm_momentum: float = 0.01
     cuda_graph: bool = False
@@ -78,6 +83,9 @@ class PPOConfig:
             raise ValueError(f"PPOConfig.bounds_coeff must be >= 0, got {self.bounds_coeff}")
         if self.critic_coeff < 0:
             raise ValueError(f"PPOConfig.critic_coeff must be >= 0, got {self.critic_coeff}")
+        if self.advantage_norm_scope not in ADVANTAGE_NORM_SCOPES:
+            raise ValueError(f"PPOConfig.advantage_norm_scope={self.advantage_norm_scope!r}; choose one of "
+                             f"{ADVANTAGE_NORM_SCOPES}")
         if self.value_norm_momentum > 1:
             raise ValueError(f"PPOConfig.value_norm_momentum must be <= 1, got {self.value_norm_momentum}")
         coeffs = self.entropy_coeff.values() if isinstance(self.entropy_coeff, dict) else [self.entropy_coeff]

@@ -79,6 +79,7 @@ ppo:
   entropy_coeff: 0.0
   max_grad_norm: 1.0
   normalize_advantage: true
+  advantage_norm_scope: batch   # batch: once per collected batch (HORA) | minibatch: per minibatch (TorchRL)
   normalize_value: true
   value_norm_momentum: 0.01
   cuda_graph: false        # one CUDA graph per minibatch step (CUDA only; preset=full turns it on)
