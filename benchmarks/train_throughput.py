@@ -160,10 +160,7 @@ def measure(stage: str, args) -> dict:
         result = train(parts, loop)  # the first iteration is warm-up (compilation, buffers)
     first, last = result.curve[0], result.curve[-1]  # time after the warm-up iteration only
     train_fps = (last["frames"] - first["frames"]) / max(last["time_s"] - first["time_s"], 1e-9)
-    base = parts.env
-    while not hasattr(base, "sim"):  # through the transforms to the in-hand env
-        base = base.base_env
-    grouped = base.sim.group_candidates
+    grouped = parts.env.base_env.sim.group_candidates  # the in-hand env under the stage's transform stack
     parts.env.close()
     timed = result.curve[1:] or result.curve  # logged iterations after the warm-up one
     return {"stage": stage, "num_worlds": args.num_worlds, "ppo_cuda_graph": bool(cfg.ppo.cuda_graph),

@@ -217,7 +217,7 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path 
             "checkpoint's settings, or start a new run in another out_dir."
         ) from err
     changed = _changed_options(state, loop, added=False)
-    newer = sorted(set(_changed_options(state, loop)) - set(changed))
+    newer = [d for d in _changed_options(state, loop) if d not in changed]
     if newer:  # options this version has and the checkpoint's did not: their values apply from here on
         warnings.warn(f"{path} predates these options, which the resumed run now applies: {'; '.join(newer)}",
                       stacklevel=2)
