@@ -59,8 +59,8 @@ def hold_rate(scene: SceneConfig, *, sample: int, device: str, batch: int) -> fl
     """Share of the first ``sample`` shipped grasps per variant that hold for 40 control steps."""
     cache = GraspCache.load(DEFAULT_CACHE).first(sample)  # validation reads only the scene's variants
     env = InHandConfig()
-    kept = validate_grasps(cache, scene, hold_steps=40, drop_height=env.drop_height, drop_depth=env.drop_depth,
-                           drop_radius=env.drop_radius, batch=batch, device=device, progress=False)
+    kept = validate_grasps(cache, scene, hold_steps=40, drop_height=env.drop_height, batch=batch, device=device,
+                           progress=False)
     v = kept.settings["validated"]
     return v["kept"] / v["of"]
 

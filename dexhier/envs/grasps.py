@@ -147,14 +147,16 @@ def generate_grasps(scene_cfg: SceneConfig, gen: GraspGenConfig, *, num_worlds: 
 
 
 def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: int, drop_height: float,
-                    drop_depth: float, drop_radius: float, batch: int, device: str,
+                    batch: int, device: str, drop_depth: float = 0.04, drop_radius: float = 0.12,
                     progress: bool = True) -> GraspCache:
     """Keeps the grasps that hold their object for ``hold_steps`` control steps.
 
     Each grasp is simulated with its joint positions as held PD targets (no randomization,
     no pushes); it is kept when the object ends above ``drop_height``, no more than
     ``drop_depth`` below where it started, within ``drop_radius`` of the hand centre, and the
-    physics reported no fault. Use it after a change to the hand or the objects.
+    physics reported no fault. Use it after a change to the hand or the objects. The depth and
+    radius checks are stricter than an episode's termination (height only): a grasp whose object
+    sinks onto the palm or slides to the hand's edge within 2 s is a poor start.
     """
     scene = build_scene(scene_cfg)
     pairs = [(v, i) for v, var in enumerate(scene.variants) for i in range(len(cache.grasps[var.mesh_name]))]
@@ -214,13 +216,12 @@ def main(argv: list[str] | None = None) -> None:
                             hand=HandConfig(self_collision=not args.no_self_collision),
                             hull_vertices=args.hull_vertices)
     if args.validate:
-        env_defaults = InHandConfig()  # the env's own drop checks
+        env_defaults = InHandConfig()  # the env's own drop height
         cache = GraspCache.load(args.validate)
         if args.sample is not None:
             cache = cache.first(args.sample)
         cache = validate_grasps(cache, scene_cfg,
                                 hold_steps=args.hold_steps, drop_height=env_defaults.drop_height,
-                                drop_depth=env_defaults.drop_depth, drop_radius=env_defaults.drop_radius,
                                 batch=args.num_worlds, device=args.device)
         cache.save(args.out)
         v = cache.settings["validated"]
