@@ -115,18 +115,50 @@ def test_auto_reset_draws_a_new_axis():
     assert len(seen) >= 4
 
 
-def test_drop_terminates_and_episode_length_truncates():
-    env = make_rotation(episode_length=2)
+@pytest.mark.parametrize("extra_checks", [False, True])
+def test_drop_terminates_and_episode_length_truncates(extra_checks):
+    """Height alone ends an episode by default (HORA); the depth and radius checks are opt-in."""
+    env = make_rotation(episode_length=2, **({"drop_depth": 0.04, "drop_radius": 0.12} if extra_checks else {}))
     td = env.reset()
     env.sim.data.qpos[0, 18] = 0.3  # world 0's object falls far below the palm
     env.sim.data.qpos[1, 18] -= 0.05  # world 1's slips out of the fingertips, still above the palm
+    env.sim.data.qpos[2, 16] += 0.2  # world 2's is pushed 20 cm sideways, at the same height
     td["action"] = torch.zeros(N, 16)
     out = env.step(td)["next"]
     assert out["terminated"][0].item() and out["done"][0].item()
-    assert out["terminated"][1].item()
-    assert not out["terminated"][2:].any()
+    assert out["terminated"][1].item() == extra_checks
+    assert out["terminated"][2].item() == extra_checks
+    assert not out["terminated"][3].item()
     out = env.step(out.set("action", torch.zeros(N, 16)))["next"]
-    assert out["truncated"][2:].all()
+    assert out["truncated"][3].item()
+
+
+def test_priv_info_maps_the_drawn_physics_to_unit_range(rot_env):
+    from dexhier.envs.base import PRIV_SCALE_RANGE
+    from dexhier.envs.objects import ALL_OBJECTS, make_object
+
+    td = rot_env.reset()
+    priv, r = td["priv_info"], rot_env.config.randomization
+    torch.testing.assert_close(priv[:, :3], td["object_pos"])
+    assert (priv[:, 3:].abs() <= 1.0).all()
+    mass, friction, com = rot_env.randomizer.priv[:, 0], rot_env.randomizer.priv[:, 1], rot_env.randomizer.priv[:, 2:]
+    lo, hi = r.mass
+    torch.testing.assert_close(priv[:, 4], (2 * mass - lo - hi) / (hi - lo))
+    lo, hi = r.friction
+    torch.testing.assert_close(priv[:, 5], (2 * friction - lo - hi) / (hi - lo))
+    torch.testing.assert_close(priv[:, 6:], com / r.com_offset)
+    # the scale range covers every registered object's sizes with the default jitter
+    jitter = SceneConfig().scale_jitter
+    scales = [s for name in ALL_OBJECTS for s in make_object(name).scales]
+    assert PRIV_SCALE_RANGE == pytest.approx((min(scales) - jitter, max(scales) + jitter))
+
+
+def test_joint_noise_is_uniform_within_its_half_width():
+    env = make_rotation(joint_noise=0.02)
+    noise = torch.cat([env.reset()["joint_pos"] - env.sim.data.qpos[:, :16] for _ in range(4)])
+    assert noise.abs().max() <= 0.02 + 1e-6
+    # uniform on [-0.02, 0.02]: std 0.02 / sqrt(3), far above a Gaussian's tail share beyond 0.02
+    assert 0.009 < float(noise.std()) < 0.014
 
 
 def test_staggered_first_episodes_truncate_at_spread_steps_and_repeat_under_a_seed():

@@ -30,6 +30,25 @@ from dexhier.modules.rotations import axis_angle_to_quat, quat_multiply
 from dexhier.specs import real_box
 
 PRIV_DIM = 9  # object position (3), scale, mass, friction, centre-of-mass offset (3)
+# The object scales every registered object draws from: listed sizes 0.9-1.1 times nominal,
+# each jittered by up to the default 0.025 (``SceneConfig.scale_jitter``).
+PRIV_SCALE_RANGE = (0.875, 1.125)
+
+
+def priv_ranges(config: InHandConfig, device) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``(low, high, 1 / (high - low))`` of the privileged physics entries (scale, mass,
+    friction, centre of mass x, y, z), each ``[6]``: the ranges the worlds draw them from.
+
+    ``priv_info`` carries these entries mapped to [−1, 1] over their ranges (HORA's
+    ``_update_priv_buf``): raw, a ±1 cm centre-of-mass offset would be invisible to the network
+    next to a friction of 3. An entry whose range is a single value maps to 0.
+    """
+    r = config.randomization
+    low = torch.tensor([PRIV_SCALE_RANGE[0], r.mass[0], r.friction[0], *(3 * [-r.com_offset])], device=device)
+    high = torch.tensor([PRIV_SCALE_RANGE[1], r.mass[1], r.friction[1], *(3 * [r.com_offset])], device=device)
+    width = high - low
+    inv = torch.where(width > 0, 1.0 / width.clamp_min(1e-12), torch.zeros_like(width))
+    return low, high, inv
 
 
 class InHandEnv(SyncFreeAutoReset, EnvBase):
@@ -37,7 +56,9 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
 
     Observation keys (batch ``[N]``): ``joint_pos`` (16, noisy measurement), ``joint_target``
     (16, PD targets in force), ``object_pos`` (3), ``object_quat`` (4, wxyz, ground truth),
-    ``object_pos_obs`` / ``object_quat_obs`` (noisy), ``priv_info`` (9), ``success`` (1),
+    ``object_pos_obs`` / ``object_quat_obs`` (noisy), ``priv_info`` (9: the object position in
+    metres, then scale, mass, friction and centre-of-mass offset mapped to [−1, 1] over their
+    randomization ranges, see :func:`priv_ranges`), ``success`` (1),
     ``("info", name)`` per reward term and metric (1 each), ``("info", "sim_faults")`` and,
     with ``depth=True``, ``depth`` (1×H×W, metres, 0 = background; hand pixels are background).
     Action: ``action`` (16) in [-1, 1]; targets += action * action_scale, clamped to limits.
@@ -64,6 +85,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         scales = torch.as_tensor(self.scene.variant_scales(), dtype=torch.float32, device=dev)
         self.world_scale = scales[self.sim.variant_ids]
         self.hand_centre = torch.tensor(HAND_CENTRE, device=dev)
+        self._priv_lo, self._priv_hi, self._priv_inv_width = priv_ranges(cfg, dev)
         # Host-side constants made once: a captured graph cannot copy from host memory.
         canonical = self.sim.qpos0.clone()
         a = self.scene.object_qpos
@@ -162,9 +184,11 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         # the rewind set their PD targets to the start pose: report (and step from) those
         self._target.copy_(torch.where(faults[:, None], self._init_qpos[:, :16], self._target))
         pos, _ = sim.object_pose()
-        off = (pos[:, :2] - self.hand_centre[:2]).norm(dim=-1)
-        start_z = self._init_qpos[:, self.scene.object_qpos + 2]
-        dropped = (pos[:, 2] < cfg.drop_height) | (pos[:, 2] < start_z - cfg.drop_depth) | (off > cfg.drop_radius)
+        dropped = pos[:, 2] < cfg.drop_height
+        if cfg.drop_depth is not None:
+            dropped |= pos[:, 2] < self._init_qpos[:, self.scene.object_qpos + 2] - cfg.drop_depth
+        if cfg.drop_radius is not None:
+            dropped |= (pos[:, :2] - self.hand_centre[:2]).norm(dim=-1) > cfg.drop_radius
         self._terminated.copy_(dropped & ~faults)
         self._truncated.copy_((self._steps >= cfg.episode_length) | faults)
         self._task_step()  # after the drop check: a task may add terminations of its own
@@ -178,7 +202,8 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         others keep the images of their last step, which a reset leaves as they were)."""
         cfg, sim = self.config, self.sim
         q = sim.data.qpos[:, :16]
-        self._obs["joint_pos"].copy_(q + cfg.joint_noise * torch.randn(q.shape, generator=self._gen, device=self.device))
+        noise = 2.0 * torch.rand(q.shape, generator=self._gen, device=self.device) - 1.0
+        self._obs["joint_pos"].copy_(q + cfg.joint_noise * noise)
         pos, quat = sim.object_pose()
         self._obs["object_pos_obs"].copy_(pos + cfg.object_pos_noise * torch.randn(pos.shape, generator=self._gen, device=self.device))
         rotvec = cfg.object_rot_noise * torch.randn(pos.shape, generator=self._gen, device=self.device)
@@ -193,7 +218,8 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
     def _output(self) -> TensorDict:
         n, sim = self.batch_size, self.sim
         pos, quat = sim.object_pose()
-        priv = torch.cat([pos, self.world_scale[:, None], self.randomizer.priv], dim=-1)
+        physics = torch.cat([self.world_scale[:, None], self.randomizer.priv], dim=-1)
+        priv = torch.cat([pos, (2.0 * physics - self._priv_hi - self._priv_lo) * self._priv_inv_width], dim=-1)
         info = {k: self._terms[:, i:i + 1] for i, k in enumerate(self._reward_terms)}
         info.update({k: v[:, None] for k, v in self.metrics.as_dict().items()})
         info["sim_faults"] = self._faults[:, None].long()

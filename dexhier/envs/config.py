@@ -47,13 +47,19 @@ class InHandConfig:
             the same one in every world. For training; evaluation leaves it off, so that
             every first episode has the full length.
         action_scale: targets move by ``action * action_scale`` per step (HORA: 1/24).
-        joint_noise: σ of the Gaussian noise on observed joint positions (rad).
+        joint_noise: half-width of the uniform noise on observed joint positions (rad), as HORA
+            (U(−0.02, 0.02) in training; its evaluation uses 0.005).
         object_pos_noise / object_rot_noise: σ of the noise on ``object_pos_obs`` (m) and on
             ``object_quat_obs`` (rad, a random rotation vector per step).
-        drop_height: the object counts as dropped below this world height (m) ...
-        drop_depth: ... or this far below its height at the episode start (m): an object that
-            slipped out of the fingertips onto the palm (~4 cm lower) has left the grasp.
-        drop_radius: ... or farther than this from the hand centre in the horizontal plane (m).
+        drop_height: an episode terminates when the object's centre falls below this world
+            height (m). The palm's surface is at z ≈ 0.511 and no object's centre gets within
+            1 cm of it while resting there, so the default ends an episode only when the object
+            has fallen off the hand. A height check is HORA's only termination: an object that
+            slipped onto the palm plays on and may be picked up again.
+        drop_depth: optional extra check, off by default: terminate when the object is this far
+            below its height at the episode start (m).
+        drop_radius: optional extra check, off by default: terminate when the object is farther
+            than this from the hand centre in the horizontal plane (m).
         nconmax / njmax: MuJoCo Warp contact and constraint capacity per world.
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
         seed: seed of the env's generator (grasps, randomization, noise, tasks).
@@ -75,8 +81,8 @@ class InHandConfig:
     object_pos_noise: float = 0.0
     object_rot_noise: float = 0.0
     drop_height: float = 0.52
-    drop_depth: float = 0.04
-    drop_radius: float = 0.12
+    drop_depth: float | None = None
+    drop_radius: float | None = None
     nconmax: int = 40
     njmax: int = 192
     use_graph: bool | None = None
@@ -93,9 +99,12 @@ class InHandConfig:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
         if self.action_scale <= 0:
             raise ValueError(f"action_scale must be > 0, got {self.action_scale}")
-        for name in ("joint_noise", "object_pos_noise", "object_rot_noise", "drop_radius", "drop_depth"):
+        for name in ("joint_noise", "object_pos_noise", "object_rot_noise"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("drop_radius", "drop_depth"):
+            if getattr(self, name) is not None and getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0 (m), or None to leave that check out; got {getattr(self, name)}")
         if self.depth_points < 16:
             raise ValueError(f"depth_points must be >= 16, got {self.depth_points}")
         if self.drop_height >= self.scene.hand.base_pos[2] + 0.2:
