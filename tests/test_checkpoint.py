@@ -63,3 +63,16 @@ def test_config_differences_lists_changed_added_and_removed_leaves():
     # options newer than the old config left out (a resume warns about those, refuses the rest)
     assert config_differences(old, new, added=False) == ["model.act: 'elu' -> '<absent>'",
                                                          "model.hidden: [64, 64] -> [32, 32]"]  # fmt: skip
+
+
+class _Payload:
+    """Stands for any pickled object: unpickling one could run code."""
+
+    def __reduce__(self):
+        return (os.getcwd, ())
+
+
+def test_a_checkpoint_that_would_run_code_is_refused(tmp_path):
+    torch.save({**_state(), "payload": _Payload()}, tmp_path / "latest.pt")
+    with pytest.raises(ValueError, match="could run code"):
+        load_checkpoint(tmp_path)

@@ -10,6 +10,7 @@ the previous one intact.
 from __future__ import annotations
 
 import os
+import pickle
 import subprocess
 import tempfile
 from collections.abc import Sequence
@@ -125,7 +126,11 @@ def resolve_resume(resume: str | None, out_dir: str | Path) -> Path | None:
 
 def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu", extra: Sequence[str] = (),
                     modules: Sequence[str] = (), producer: str | None = None) -> dict:
-    """Load a checkpoint written by :func:`save_checkpoint` (trusted files only).
+    """Load a checkpoint written by :func:`save_checkpoint`, without executing code from it.
+
+    The file is read with ``torch.load(weights_only=True)``: tensors, plain containers and
+    numbers only. A file that needs any other type (a pickled object, possibly code) is
+    refused with a ``ValueError``.
 
     Args:
         path: the checkpoint, or a run folder (its ``latest.pt``).
@@ -137,7 +142,12 @@ def load_checkpoint(path: str | Path, *, map_location: str | torch.device = "cpu
     path = checkpoint_file(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}" + (f"; pass a {producer} checkpoint" if producer else ""))
-    state = torch.load(path, map_location=map_location, weights_only=False)
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:
+        raise ValueError(f"{path} holds more than tensors, containers and numbers, so it is not loaded (it could "
+                         f"run code). Only load checkpoints written by DexHier's save_checkpoint. "
+                         f"{str(err).splitlines()[0]}") from err
     for key in ("iteration", "config", "git"):
         if key not in state:
             raise KeyError(f"{path} is not a DexHier checkpoint (missing {key!r})")
