@@ -90,8 +90,39 @@ def save_checkpoint(state: dict, out_dir: str | Path, *, iteration: int, keep_ev
     return save_atomic(state, out_dir / LATEST)
 
 
+# The checkpoints of record: name -> folder under the records root (see ``records_root``).
+RECORDS = {"teacher": "skill_teacher", "student": "skill_student", "planner": "planner",
+           "estimator": "estimator", "baseline": "baseline"}  # fmt: skip
+
+
+def records_root() -> Path:
+    """Where the checkpoints of record live: ``$DEXHIER_CHECKPOINTS``, else the repository's
+    ``checkpoints/`` folder (beside the package in a clone installed with ``pip install -e .``)."""
+    if os.environ.get("DEXHIER_CHECKPOINTS"):
+        return Path(os.environ["DEXHIER_CHECKPOINTS"])
+    return Path(__file__).resolve().parents[2] / "checkpoints"
+
+
+def record_dir(name: str) -> Path:
+    """The folder of the checkpoint of record ``name`` (a key or a folder name of ``RECORDS``)."""
+    folder = RECORDS.get(name, name)
+    if folder not in RECORDS.values():
+        raise ValueError(f"no checkpoint of record named {name!r}; choose one of {sorted(RECORDS)}")
+    return records_root() / folder
+
+
 def checkpoint_file(path: str | Path) -> Path:
-    """``path`` itself, or a run folder's ``latest.pt``."""
+    """The checkpoint file ``path`` names: a file, a run folder (its ``latest.pt``), or the name
+    of a checkpoint of record (``"teacher"``, ``"student"``, … see ``RECORDS``) unless a file or
+    folder of that name exists."""
+    if not Path(path).exists() and str(path) in RECORDS:
+        record = record_dir(str(path)) / LATEST
+        if not record.exists():
+            raise FileNotFoundError(
+                f"the checkpoint of record {str(path)!r} is not at {record}: it ships with the repository's "
+                "checkpoints/ folder (clone it and install with pip install -e ., or set DEXHIER_CHECKPOINTS), "
+                "or it has not been trained yet; pass the path of a checkpoint instead")
+        return record
     path = Path(path)
     return path / LATEST if path.is_dir() else path
 
