@@ -12,8 +12,11 @@ mask as they are) and the merge is one ``torch.where`` per key, the values Torch
 gives. A key the reset does not write (the finished step's ``"action"`` and the policy's
 outputs, which the policy rewrites before it reads them) keeps its value, as in TorchRL's full
 reset (its partial one zeroes those rows); a key only the reset writes is zero outside the
-mask, as TorchRL's ``pad=0``. The env's generator is drawn at every step (also when no world
-resets), so CUDA runs are not bit-identical to runs through TorchRL's path.
+mask, as TorchRL's ``pad=0``. The reset is given the done mask alone, as TorchRL's auto-reset
+(``select_reset_only``): a reset input carried in the data (the rotation env's
+``commanded_axis_id``, a ``state_spec`` key) never reaches an auto-reset, so a world's next
+episode is drawn as if nothing were commanded. The env's generator is drawn at every step
+(also when no world resets), so CUDA runs are not bit-identical to runs through TorchRL's path.
 
 Used on CUDA; on the CPU, where a host read costs nothing, TorchRL's own path runs unless
 ``always_reset=True`` (the tests compare the two). A ``TransformedEnv`` calls its base env's

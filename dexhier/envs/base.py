@@ -239,20 +239,33 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         return TensorDict(out, batch_size=n, device=self.device).clone()
 
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        """Reset the worlds of ``"_reset"`` (``[N, 1]`` or ``[N]``; all worlds without it).
+
+        The only other keys read are the task's reset inputs (``_apply_reset_options``, its
+        ``state_spec``); everything else in ``tensordict`` (observations carried over from a
+        step, say) is not read.
+        """
         partial = tensordict is not None and "_reset" in tensordict.keys()
         if partial:
             self._reset_mask.copy_(tensordict.get("_reset").reshape(self.batch_size))
         else:
             self._reset_mask.fill_(True)
-        self._apply_reset_options(tensordict)
+        inputs = self._apply_reset_options(tensordict)
         self._run_reset()
         if self.config.stagger_episodes and not partial:
             # outside the captured reset: its buffers keep their addresses, only the values change
             self._steps.random_(0, self.config.episode_length, generator=self._gen)
-        return self._output().exclude("reward")
+        return self._output().exclude("reward").update(inputs)
 
-    def _apply_reset_options(self, tensordict: TensorDict | None) -> None:
-        """Hook for tasks that take caller-set reset inputs (e.g. the commanded axis)."""
+    def _apply_reset_options(self, tensordict: TensorDict | None) -> dict[str, torch.Tensor]:
+        """Read the caller's reset inputs from ``tensordict`` into the task's buffers (raising
+        on a value the task cannot honour) and return them as the reset reports them.
+
+        A task with reset inputs declares them in ``state_spec`` (set in its ``_make_spec``),
+        which is what makes a ``TransformedEnv`` forward them to this env; the reset output
+        must then hold every one of them (``check_env_specs``). Default: no inputs.
+        """
+        return {}
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         self._action.copy_(tensordict.get("action"))

@@ -12,6 +12,10 @@ when d < ``success_threshold``. The object state the policy sees is noisy (σ_r,
 paper's stage 1 uses 0.05 rad and 0.005 m). The env takes the final 16-D joint action; the
 planner and the skill live in the policy (``dexhier.modules``).
 
+The goal is not a reset input: the env draws it at every reset and a caller cannot set it
+(``goal_quat`` is an observation; one in a reset TensorDict is not read, and the env declares
+no ``state_spec`` entry, so a ``TransformedEnv`` would not forward it anyway).
+
 Example:
     >>> from dexhier.envs import ReorientEnv, ReorientConfig
     >>> env = ReorientEnv(ReorientConfig(num_worlds=2, grasp_cache=None, goal="single"))  # doctest: +SKIP

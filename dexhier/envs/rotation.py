@@ -5,11 +5,20 @@ Reward per control step, with ω the object's angular velocity (world), k the co
     r = 1.0·clip(ω·k, −0.5, 0.5) − 0.3‖v_obj‖₁ − 0.3‖q − q_init‖² − 0.1‖τ‖² − 2.0(τ·q̇)²
 
 (τ terms averaged over the substeps). Each term, already weighted, is reported under
-``("info", name)``. The axis is one of ±x, ±y, ±z, fixed for the episode: drawn at reset, or
-commanded by the caller through ``commanded_axis_id`` (long ``[N]``, 0..5 = +x, −x, +y, −y, +z,
-−z; −1 = draw) in the reset TensorDict. It is a separate key from the ``rot_axis_id``
-observation, which auto-resets carry over and must not pin the next episode's axis.
-Episodes last 400 steps and terminate when the object leaves the hand.
+``("info", name)``. The axis is one of ±x, ±y, ±z, fixed for the episode: drawn at reset from
+``RotationConfig.axes``, or commanded by the caller. Episodes last 400 steps and terminate
+when the object leaves the hand.
+
+The commanded axis is a reset input: ``commanded_axis_id`` (long ``[N]``, 0..5 = +x, −x, +y,
+−y, +z, −z; −1 = draw) in the TensorDict given to ``reset``. It is declared in ``state_spec``,
+so a ``TransformedEnv`` (the stages' stack, or any a user builds) forwards it to this env; the
+env does not opt into TorchRL's ``set_state`` (it restores no simulation state), so TorchRL
+passes the key on as it is, with no ``set_state`` argument. A partial reset (``"_reset"``)
+applies the command of the reset worlds only. A command applies to the reset it comes with:
+the reset reports ``commanded_axis_id`` as −1, so a TensorDict carried into a later reset (an
+auto-reset, which passes the done mask only anyway) draws afresh; the episode's axis is the
+``rot_axis_id`` observation, itself never read at reset. An axis that cannot be honoured (not
+long ``[N]``, not in −1..5, or outside ``RotationConfig.axes``) raises ``ValueError``.
 
 Example:
     >>> from dexhier.envs import RotationEnv, RotationConfig
@@ -24,13 +33,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from torchrl.data import Categorical
+from torchrl.data import Bounded, Categorical, Composite
 
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
 from dexhier.specs import real_box
 
-COMMANDED_AXIS = "commanded_axis_id"  # reset input: the caller's axis per world (-1 = draw)
+COMMANDED_AXIS = "commanded_axis_id"  # reset input: the caller's axis per world
+DRAW = -1  # the commanded-axis value "draw one from RotationConfig.axes"
 AXES = torch.tensor([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=torch.float32)
 
 
@@ -66,7 +76,8 @@ class RotationEnv(InHandEnv):
 
     Extra keys (batch ``[N]``): ``rot_axis`` (3, unit vector), ``rot_axis_id`` (long, 0..5)
     and, under ``("info", …)``, the weighted terms ``rotate_reward``, ``linvel_penalty``,
-    ``pose_penalty``, ``torque_penalty``, ``work_penalty`` (1 each).
+    ``pose_penalty``, ``torque_penalty``, ``work_penalty`` (1 each); the reset input
+    ``commanded_axis_id`` (long, state; see the module docstring).
     """
 
     _reward_terms = ("rotate_reward", "linvel_penalty", "pose_penalty", "torque_penalty", "work_penalty")
@@ -77,7 +88,7 @@ class RotationEnv(InHandEnv):
         n = cfg.num_worlds
         self._axis_id = torch.zeros(n, dtype=torch.long, device=self._axes.device)
         self._axis_choices = torch.tensor(cfg.axes, dtype=torch.long, device=self._axes.device)
-        self._caller_axis = torch.full((n,), -1, dtype=torch.long, device=self._axes.device)
+        self._caller_axis = torch.full((n,), DRAW, dtype=torch.long, device=self._axes.device)
         super().__init__(cfg)
 
     def _task_specs(self) -> dict:
@@ -85,18 +96,36 @@ class RotationEnv(InHandEnv):
         return {"rot_axis": real_box((*n, 3), device=self.device, low=-1.0, high=1.0),
                 "rot_axis_id": Categorical(6, shape=n, device=self.device)}
 
-    def _apply_reset_options(self, tensordict) -> None:
-        self._caller_axis.fill_(-1)
+    def _make_spec(self) -> None:
+        super()._make_spec()
+        n = self.batch_size
+        axis = Bounded(DRAW, 5, shape=n, dtype=torch.long, device=self.device)
+        self.state_spec = Composite({COMMANDED_AXIS: axis}, shape=n, device=self.device)
+
+    def _apply_reset_options(self, tensordict) -> dict[str, torch.Tensor]:
+        self._caller_axis.fill_(DRAW)
         if tensordict is not None and COMMANDED_AXIS in tensordict.keys():
-            ids = tensordict.get(COMMANDED_AXIS).reshape(self.batch_size).long()
-            if ((ids < -1) | (ids > 5)).any():
-                raise ValueError(f"{COMMANDED_AXIS} must be in 0..5 (+x,-x,+y,-y,+z,-z), or -1 to draw one")
-            self._caller_axis.copy_(ids)
+            self._caller_axis.copy_(self._checked_command(tensordict.get(COMMANDED_AXIS)))
+        return {COMMANDED_AXIS: torch.full_like(self._caller_axis, DRAW)}
+
+    def _checked_command(self, ids: torch.Tensor) -> torch.Tensor:
+        """``ids`` on the env's device, or ``ValueError`` naming what cannot be honoured."""
+        if ids.dtype != torch.long or ids.shape != self.batch_size:
+            raise ValueError(f"{COMMANDED_AXIS} must be a long tensor of shape {tuple(self.batch_size)} "
+                             f"(one axis id per world), got {ids.dtype} {tuple(ids.shape)}")
+        ids = ids.to(self.device)
+        allowed = torch.cat([self._axis_choices, self._axis_choices.new_tensor([DRAW])])
+        bad = ~torch.isin(ids, allowed)
+        if bad.any():
+            raise ValueError(f"{COMMANDED_AXIS} {ids[bad].tolist()} (worlds {bad.nonzero().flatten().tolist()}) "
+                             f"cannot be honoured: this env takes the axis ids {list(self.config.axes)} "
+                             f"(0..5 = +x,-x,+y,-y,+z,-z; RotationConfig.axes) or {DRAW} to draw one")
+        return ids
 
     def _task_reset(self, mask: torch.Tensor) -> None:
         u = torch.rand(mask.shape, generator=self._gen, device=self.device)
         drawn = self._axis_choices[(u * len(self._axis_choices)).long().clamp_max(len(self._axis_choices) - 1)]
-        chosen = torch.where(self._caller_axis >= 0, self._caller_axis, drawn)
+        chosen = torch.where(self._caller_axis == DRAW, drawn, self._caller_axis)
         self._axis_id.copy_(torch.where(mask, chosen, self._axis_id))
 
     def _task_step(self) -> None:

@@ -5,7 +5,9 @@ PD targets mapped to [-1, 1] by the joint limits, as HORA feeds them) → ``CatF
 (``MaskedResetCatFrames``: partial resets without host syncs) → ``InitTracker`` →
 ``StepCounter`` → ``RewardSum`` → optional blank depth → optional estimate-divergence reset →
 the modules' primers (recurrent windows, ``SyncFreePrimer``). On CUDA the stack's auto-reset
-reads nothing back to the host (``SyncFreeResetEnv``).
+reads nothing back to the host (``SyncFreeResetEnv``). The env's reset inputs (its
+``state_spec`` keys, e.g. the rotation env's ``commanded_axis_id``) stay in the stack's
+``state_spec``, which is what TorchRL's ``TransformedEnv`` forwards to the env at reset.
 
 Keys added (batch ``[N]``): ``("history", "joint_pos")`` / ``("history", "joint_target")``
 [N, joint_history, 16]; with ``object_history`` > 0 also ``("history", "object_pos_obs")`` [N,
@@ -158,7 +160,12 @@ def make_env_stack(env, config: EnvStackConfig, *, extra: Sequence[Transform] = 
     if config.blank_depth is not None:
         transforms.append(_blank_depth(env, tuple(config.blank_depth)))
     transforms += list(extra)
-    return SyncFreeResetEnv(env, Compose(*transforms))
+    stack = SyncFreeResetEnv(env, Compose(*transforms))
+    dropped = set(env.state_spec.keys(True, True)) - set(stack.state_spec.keys(True, True))
+    if dropped:  # TransformedEnv._reset forwards only the stack's state keys to the env
+        raise ValueError(f"a transform of the stack drops the env's reset inputs {sorted(map(str, dropped))} from "
+                         "state_spec, so reset could not pass them to the env; keep them in its transform_state_spec")
+    return stack
 
 
 def zero_like_depth(num_worlds: int, hw: tuple[int, int], device: torch.device | str) -> torch.Tensor:
