@@ -136,14 +136,24 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     crashed = _script(killed, "crash_after_iteration=3")  # dies mid-segment, after the iteration-2 checkpoint
     assert crashed.returncode == 137, crashed.stderr[-2000:]
     assert _last(killed)["iteration"] == 2
+    stale = killed / ".latest.pt.k1ll3d.tmp"  # what a kill during a checkpoint write leaves
+    stale.write_bytes(b"partial")
     resumed = _script(killed, "resume=auto")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert not stale.exists()
     a, b = _last(whole), _last(killed)
     assert a["iteration"] == b["iteration"] == 4
     for name in ("skill", "actor", "critic"):
         for key, value in a["modules"][name].items():
             assert torch.equal(value, b["modules"][name][key]), (name, key)
     assert [r["reward"] for r in a["curve"]] == [r["reward"] for r in b["curve"]]
+    # the CSV logs hold each step once, as the uninterrupted run's (timings aside)
+    logs = lambda run: {p.name: p.read_text() for p in run.glob("csv/*/scalars/*.csv")}  # noqa: E731
+    whole_logs, killed_logs = logs(whole), logs(killed)
+    assert whole_logs.keys() == killed_logs.keys() and "reward.csv" in whole_logs
+    steps = lambda text: [line.split(",")[0] for line in text.splitlines()]  # noqa: E731
+    assert all(steps(whole_logs[k]) == steps(killed_logs[k]) for k in whole_logs)
+    assert whole_logs["reward.csv"] == killed_logs["reward.csv"]
 
 
 def test_evaluate_smoke_writes_table_and_sweep(tmp_path):

@@ -38,3 +38,15 @@ def test_auto_falls_back_to_csv_with_a_warning_when_wandb_is_missing(monkeypatch
         make_logger("wandb", out_dir=tmp_path, exp_name="run")
     with pytest.raises(ValueError, match="choose one of"):
         make_logger("tensorboard", out_dir=tmp_path, exp_name="run")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("wandb") is None, reason="needs wandb")
+def test_a_resumed_run_logs_into_the_same_wandb_run(monkeypatch, tmp_path):
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.delenv("WANDB_SWEEP_ID", raising=False)
+    ids = []
+    for _ in range(2):  # the first run, then its resumption in the same folder
+        logger = make_logger("wandb", out_dir=tmp_path, exp_name="run")
+        ids.append(logger.experiment.id)
+        logger.experiment.finish()
+    assert ids[0] == ids[1] == (tmp_path / run_logging.RUN_ID_FILE).read_text().strip()

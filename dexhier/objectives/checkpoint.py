@@ -71,6 +71,15 @@ def save_atomic(obj: Any, path: str | Path) -> Path:
     return path
 
 
+def remove_stale_temporaries(folder: str | Path) -> list[Path]:
+    """Deletes the temporary files a write killed mid-way left in ``folder`` (see
+    :func:`save_atomic`); returns them. Call it only where no other process is writing."""
+    stale = sorted(Path(folder).glob(".*.pt.*.tmp"))
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
+
+
 def _fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import uuid
 import warnings
 from pathlib import Path
 
@@ -31,6 +32,34 @@ def default_wandb_mode() -> str:
         warnings.warn(f"WANDB_MODE={os.environ['WANDB_MODE']} under a W&B sweep agent: the sweep never sees "
                       "this run's metric and will issue its parameters again", stacklevel=2)  # fmt: skip
     return os.environ["WANDB_MODE"]
+
+
+RUN_ID_FILE = "wandb_run_id"
+
+
+def persistent_run_id(out_dir: str | Path) -> str:
+    """The W&B run id of the run folder ``out_dir``: made once and kept in ``RUN_ID_FILE``, so a
+    resumed run logs into the same W&B run instead of a new one."""
+    path = Path(out_dir) / RUN_ID_FILE
+    if path.exists():
+        return path.read_text().strip()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    run_id = uuid.uuid4().hex[:12]
+    path.write_text(run_id + "\n")
+    return run_id
+
+
+def trim_csv_logs(logger: Logger | None, *, after_step: int) -> None:
+    """Drops the rows a CSV logger wrote beyond ``after_step`` (those of a killed run after its
+    last checkpoint, which the resumed run logs again). W&B needs no trimming: a resumed run
+    logs into the same W&B run (see :func:`persistent_run_id`), which keeps one row per step."""
+    if not isinstance(logger, CSVLogger):
+        return
+    for path in Path(logger.experiment.log_dir, "scalars").glob("**/*.csv"):
+        lines = path.read_text().splitlines()
+        kept = [line for line in lines if int(float(line.split(",", 1)[0])) <= after_step]
+        if len(kept) != len(lines):
+            path.write_text("".join(f"{line}\n" for line in kept))
 
 
 def make_logger(kind: str, *, out_dir: str | Path, exp_name: str, project: str = "dexhier",
@@ -63,8 +92,10 @@ def make_logger(kind: str, *, out_dir: str | Path, exp_name: str, project: str =
 
         offline = default_wandb_mode() in ("offline", "dryrun")
         (out_dir / "wandb").mkdir(parents=True, exist_ok=True)
+        # a sweep agent assigns its runs' ids itself
+        run_id = None if os.environ.get("WANDB_SWEEP_ID") else persistent_run_id(out_dir)
         logger = WandbLogger(exp_name=exp_name, offline=offline, save_dir=str(out_dir), project=project,
-                             group=group, config=config or {})
+                             group=group, config=config or {}, id=run_id)
     if config and kind == "csv":
         logger.log_hparams(config)
     return logger

@@ -44,11 +44,13 @@ from dexhier.objectives.checkpoint import (
     config_differences,
     git_revision,
     load_checkpoint,
+    remove_stale_temporaries,
     resolve_resume,
     save_checkpoint,
 )
 from dexhier.objectives.episode_metrics import batch_metrics
 from dexhier.objectives.phase_clock import PhaseClock
+from dexhier.objectives.run_logging import trim_csv_logs
 
 EXPLORATION = {"random": ExplorationType.RANDOM, "deterministic": ExplorationType.DETERMINISTIC}
 
@@ -276,7 +278,9 @@ def _log_row(it: int, frames_per_batch: int, times: dict[str, float], metrics: d
 
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
+    remove_stale_temporaries(loop.out_dir)  # left by a run killed while writing a checkpoint
     start, curve, checkpoint = _resume(parts, loop)
+    trim_csv_logs(logger, after_step=start * loop.frames_per_batch)
     if loop.config:  # only now: a failed resume must not overwrite the run's recorded config
         Path(loop.out_dir).mkdir(parents=True, exist_ok=True)
         (Path(loop.out_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(loop.config)))
