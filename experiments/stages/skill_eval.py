@@ -1,0 +1,395 @@
+"""Rotation-skill evaluation: how fast a skill turns the object about each commanded axis, and
+how long it holds it, per object (``experiments/evaluate_skill.py``).
+
+One env per (skill, object set) runs one deterministic episode per world, its first, from the
+grasp cache with every world starting at step 0. The worlds cover every (axis, object variant)
+pair ``episodes_per_variant`` times (:func:`world_axes`); each world's axis is commanded
+through the reset TensorDict (``commanded_axis_id``). The env is not auto-reset: what a world
+does after its first episode ends is left out.
+
+Figures per (skill, axis, object), from :func:`skill_figures`:
+
+- ``speed_clipped`` / ``speed``: mean of ω·k clipped to ±``angvel_clip`` (0.5 rad/s, as the
+  rotation reward) / unclipped, over the held steps of all the group's worlds (rad/s); k is
+  the commanded axis and ω the object's mean angular velocity over a control step, from its
+  true orientation before and after the step (world frame). NaN where no step was held.
+- ``ttf``: time to fall, the held steps of the first episode / the episode length T, averaged
+  over the episodes: a drop in the n-th step gives (n − 1) / T, an episode truncated at its
+  full length 1. A step is held if it is in the first episode, the object did not drop in it
+  and the physics did not fault in it (a fault ends the episode too, as a failure).
+- ``rotate_reward``: the sum of ``("info", "rotate_reward")`` over an episode's held steps,
+  averaged over the episodes.
+- ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``: per-step means over the first
+  episodes, faulted steps left out (as ``stages.evaluation.episode_figures``).
+- ``sim_faults``: faulted steps within the first episodes; ``episodes``: worlds in the group.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+from tqdm.auto import tqdm
+
+from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
+from dexhier.envs.rotation import AXES, COMMANDED_AXIS
+from dexhier.modules import keys
+from dexhier.modules.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
+from dexhier.objectives.env_factory import make_env
+from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from stages.distill import SkillAsPolicy
+from stages.evaluation import METRICS
+from stages.hierarchy import skill_primers
+from stages.skills import history_steps_of, load_skill
+from stages.video import _draw_axes
+
+AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # commanded axis ids 0..5
+OBJECT_SETS = {"train": TRAIN_OBJECTS, "held-out": HELDOUT_OBJECTS}
+SKILL_SLOTS = ("teacher", "student")
+FIGURES = ("speed_clipped", "speed", "ttf", "rotate_reward", *METRICS, "sim_faults")
+
+
+@dataclass(frozen=True)
+class Skill:
+    """A skill under evaluation: its slot (teacher | student), module and checkpoint spec."""
+
+    name: str
+    module: TensorDictModuleBase
+    spec: dict
+
+
+@dataclass(frozen=True)
+class SkillVideoConfig:
+    """The per-axis rollout GIF of each skill (the first object set's first variant); the values
+    are the config's ``video`` section.
+
+    Args:
+        enabled: write ``skill_<skill>.gif``.
+        steps: frames (control steps from the episode start; at most the episode length).
+        fps / dpi / size: frames per second, resolution, panel side (inches).
+        axis_length: drawn length of the object's frame axes (m).
+        view_radius: half-width of each panel's cube around the start position (m).
+    """
+
+    enabled: bool
+    steps: int
+    fps: int
+    dpi: int
+    size: float
+    axis_length: float
+    view_radius: float
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.fps < 1 or self.dpi < 10 or self.size <= 0:
+            raise ValueError("video.steps and video.fps must be >= 1, video.dpi >= 10 and video.size > 0")
+
+
+# -- figures ------------------------------------------------------------------------------------
+def angular_velocity(quat: torch.Tensor, next_quat: torch.Tensor, dt: float) -> torch.Tensor:
+    """World-frame mean angular velocity ``[..., 3]`` (rad/s) over a step of ``dt`` seconds that
+    took the orientation ``quat`` to ``next_quat`` (wxyz; the shorter way round)."""
+    return quat_to_axis_angle(quat_multiply(next_quat, quat_conjugate(quat))) / dt
+
+
+def skill_figures(data: TensorDictBase, *, control_dt: float, angvel_clip: float) -> dict[str, float]:
+    """The figures of the module docstring over the worlds of a rollout ``data`` ``[N, T]``.
+
+    ``data`` holds ``"object_quat"`` and ``"rot_axis"`` (each step's start) and, under
+    ``"next"``, ``"object_quat"``, ``"done"``, ``"terminated"`` and ``("info", name)`` for
+    ``rotate_reward``, ``sim_faults`` and the energy metrics; T is the episode length.
+    """
+    if data.batch_dims != 2:
+        raise ValueError(f"skill_figures needs a rollout of shape [worlds, steps], got {tuple(data.shape)}")
+    nxt = data.get("next")
+    omega = angular_velocity(data.get(keys.OBJECT_QUAT), nxt.get(keys.OBJECT_QUAT), control_dt)
+    about = (omega * data.get(keys.ROT_AXIS)).sum(-1)  # ω·k [N, T]
+    done = _per_step(nxt.get("done"))
+    first = (done.cumsum(1) - done.long()) == 0  # no episode end before this step
+    faults = _per_step(nxt.get(("info", "sim_faults"))) > 0
+    kept = first & ~faults
+    held = (kept & ~_per_step(nxt.get("terminated"))).float()
+    steps = held.sum()  # 0 gives NaN speeds: nothing was held
+    reward = _per_step(nxt.get(("info", "rotate_reward")))
+    row = {"episodes": int(data.shape[0]),
+           "speed_clipped": float((about.clamp(-angvel_clip, angvel_clip) * held).sum() / steps),
+           "speed": float((about * held).sum() / steps),
+           "ttf": float(held.sum(1).mean() / data.shape[1]),
+           "rotate_reward": float((reward * held).sum(1).mean())}  # fmt: skip
+    w = kept.float()
+    row.update({m: float((_per_step(nxt.get(("info", m))) * w).sum() / w.sum().clamp_min(1)) for m in METRICS})
+    row["sim_faults"] = int((faults & first).sum())
+    return row
+
+
+def _per_step(x: torch.Tensor) -> torch.Tensor:
+    """``[N, T]`` from a rollout entry ``[N, T]`` or ``[N, T, 1]``."""
+    return x.squeeze(-1) if x.dim() == 3 else x
+
+
+# -- what runs ------------------------------------------------------------------------------------
+def object_sets(sets: Sequence[str], objects: Sequence[str] | None) -> dict[str, tuple[str, ...]]:
+    """The chosen object sets (``OBJECT_SETS`` names), each kept to ``objects`` when given."""
+    unknown = sorted(set(sets) - set(OBJECT_SETS))
+    if unknown or not sets:
+        raise ValueError(f"object_sets={list(sets)}; choose one or more of {list(OBJECT_SETS)}")
+    chosen = {s: tuple(o for o in OBJECT_SETS[s] if objects is None or o in objects) for s in sets}
+    if objects is not None:
+        stray = sorted(set(objects) - {o for names in chosen.values() for o in names})
+        if stray:
+            raise ValueError(f"objects {stray} are in none of the object sets {list(sets)}: "
+                             f"{ {s: list(OBJECT_SETS[s]) for s in sets} }")
+    empty = [s for s, names in chosen.items() if not names]
+    if empty:
+        raise ValueError(f"objects={list(objects)} keeps no object of the set(s) {empty}; add one of "
+                         f"{ {s: list(OBJECT_SETS[s]) for s in empty} } or drop the set from object_sets")
+    return chosen
+
+
+def num_variants(objects: Sequence[str]) -> int:
+    """(object, scale) variants a scene of ``objects`` has: one per listed scale."""
+    return sum(len(make_object(name).scales) for name in objects)
+
+
+def world_axes(axes: Sequence[int], variants: int, episodes_per_variant: int) -> torch.Tensor:
+    """The commanded axis id of each world, ``[len(axes) · variants · episodes_per_variant]``.
+
+    Worlds take the variants round-robin (``BatchedSim``: world i has variant i mod V), so the
+    axis of world i is ``axes[(i // V) mod len(axes)]``: every (axis, variant) pair gets
+    ``episodes_per_variant`` worlds.
+    """
+    if not axes or any(a not in range(len(AXIS_NAMES)) for a in axes) or len(set(axes)) != len(axes):
+        raise ValueError(f"axes={list(axes)}; give distinct axis ids in 0..5 ({', '.join(AXIS_NAMES)})")
+    if variants < 1 or episodes_per_variant < 1:
+        raise ValueError(f"variants and episodes_per_variant must be >= 1, got {variants}, {episodes_per_variant}")
+    n = len(axes) * variants * episodes_per_variant
+    slot = (torch.arange(n) // variants) % len(axes)
+    return torch.tensor(list(axes), dtype=torch.long)[slot]
+
+
+def load_skills(slots: Mapping[str, Mapping], *, device: torch.device) -> list[Skill]:
+    """The skills of the ``teacher`` / ``student`` sections (``checkpoint``, ``allow_untrained``,
+    ``options``): a null checkpoint skips the slot, or with ``allow_untrained`` gives an
+    untrained random skill (smoke runs)."""
+    skills = []
+    for name in SKILL_SLOTS:
+        slot = slots[name]
+        if slot["checkpoint"] is None and not slot["allow_untrained"]:
+            continue
+        module, spec = load_skill(slot["checkpoint"], device=device, allow_untrained=bool(slot["allow_untrained"]),
+                                  kind=name, options=slot["options"])  # fmt: skip
+        if spec["kind"] != name:
+            raise ValueError(f"{name}.checkpoint={slot['checkpoint']} holds a {spec['kind']} skill; "
+                             f"pass it as {spec['kind']}.checkpoint")
+        skills.append(Skill(name, module.eval(), spec))
+    if not skills:
+        raise ValueError("no skill to evaluate: set teacher.checkpoint and/or student.checkpoint "
+                         "(or <skill>.allow_untrained=true for a smoke run)")
+    return skills
+
+
+def skill_env(env_options: Mapping, skill: Skill, objects: Sequence[str], num_worlds: int, *,
+              device: torch.device, seed: int):
+    """The rotation env for ``skill`` on ``objects`` with ``num_worlds`` worlds: depth for the
+    student, the skill's joint history and primers (as its training stage builds them)."""
+    scene = dict(env_options.get("scene") or {})
+    given = sorted(set(env_options) & {"num_worlds", "depth"}) + (["scene.objects"] if "objects" in scene else [])
+    if given:
+        raise ValueError(f"env options {given} are set by the evaluation (worlds from episodes_per_variant, "
+                         "depth for the student, objects from object_sets and objects); drop them from env")
+    opts = {**env_options, "num_worlds": num_worlds, "depth": skill.spec["kind"] == "student",
+            "scene": {**scene, "objects": list(objects)}}
+    env = make_env("rotation", opts, device=str(device), seed=seed)
+    stack = EnvStackConfig(joint_history=history_steps_of(skill.spec))
+    return make_env_stack(env, stack, extra=skill_primers(skill.module))
+
+
+@dataclass
+class Rollout:
+    """What :func:`run_skill` keeps: the figures' inputs ``data`` ``[N, T]`` and, for the GIF,
+    the start-of-step poses and fingertips of one world per axis, ``[A, S, ...]``, and whether
+    its first episode still runs at each of those steps."""
+
+    data: TensorDictBase
+    video_pos: torch.Tensor
+    video_quat: torch.Tensor
+    video_tips: torch.Tensor
+    video_in_episode: torch.Tensor
+
+
+_ROOT_KEYS = (keys.OBJECT_QUAT, keys.ROT_AXIS)
+_NEXT_KEYS = (keys.OBJECT_QUAT, "done", "terminated", *(("info", k) for k in ("rotate_reward", "sim_faults", *METRICS)))
+
+
+@torch.no_grad()
+def run_skill(env, skill: Skill, axis_ids: torch.Tensor, *, steps: int, video_worlds: torch.Tensor,
+              video_steps: int, progress: bool = False) -> Rollout:
+    """One deterministic episode of ``steps`` steps per world, world i commanded ``axis_ids[i]``;
+    the GIF keeps the first ``video_steps`` steps of the ``video_worlds``."""
+    base, policy = env.base_env, SkillAsPolicy(skill.module)
+    axis_ids = axis_ids.to(env.device)
+    td = env.reset(TensorDict({COMMANDED_AXIS: axis_ids}, batch_size=env.batch_size, device=env.device))
+    if not torch.equal(td.get("rot_axis_id"), axis_ids):
+        raise RuntimeError("the env did not take the commanded axes (commanded_axis_id did not reach it)")
+    tips = torch.as_tensor(base.scene.fingertip_sites, device=base.sim.data.site_xpos.device)
+    vw = video_worlds.to(env.device)
+    records, pos, quat, fingertips = [], [], [], []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for t in tqdm(range(steps), desc=f"{skill.name} rollout", disable=not progress):
+            if t < video_steps:
+                pos.append(td.get(keys.OBJECT_POS)[vw])
+                quat.append(td.get(keys.OBJECT_QUAT)[vw])
+                fingertips.append(base.sim.data.site_xpos[vw][:, tips].clone())
+            td = env.step(policy(td))
+            record = td.select(*_ROOT_KEYS).clone()
+            record.set("next", td.get("next").select(*_NEXT_KEYS).clone())
+            records.append(record)
+            td = step_mdp(td)
+    data = torch.stack(records, dim=1).cpu()
+    done = _per_step(data.get(("next", "done")))
+    in_first = (done.cumsum(1) - done.long()) == 0  # at a step's start: the first episode still runs
+    stack = lambda xs: torch.stack(xs, dim=1).cpu()  # noqa: E731
+    return Rollout(data, stack(pos), stack(quat), stack(fingertips), in_first[video_worlds.cpu(), :video_steps])
+
+
+def evaluate_skill_set(env_options: Mapping, skill: Skill, set_name: str, objects: Sequence[str], *,
+                       axes: Sequence[int], episodes_per_variant: int, video_steps: int,
+                       device: torch.device, seed: int, progress: bool = False) -> tuple[list[dict], Rollout]:
+    """The rows of ``skill`` on one object set (one per axis × object) and its rollout; the
+    episodes last ``env_options["episode_length"]`` steps."""
+    variants = num_variants(objects)
+    axis_ids = world_axes(axes, variants, episodes_per_variant)
+    env = skill_env(env_options, skill, objects, len(axis_ids), device=device, seed=seed)
+    env.set_seed(seed)
+    try:
+        base = env.base_env
+        if base.scene.num_variants != variants:
+            raise RuntimeError(f"the scene has {base.scene.num_variants} variants, the world layout {variants}")
+        steps = base.config.episode_length
+        video_worlds = torch.arange(len(axes)) * variants  # the first variant's first world per axis
+        rollout = run_skill(env, skill, axis_ids, steps=steps, video_worlds=video_worlds,
+                            video_steps=min(video_steps, steps), progress=progress)  # fmt: skip
+        world_object = [base.scene.variants[v].object_name for v in base.sim.variant_ids.tolist()]
+        rows = []
+        for axis in axes:
+            for name in objects:
+                worlds = [i for i, (a, o) in enumerate(zip(axis_ids.tolist(), world_object, strict=True))
+                          if a == axis and o == name]
+                figures = skill_figures(rollout.data[torch.tensor(worlds)], control_dt=base.control_dt,
+                                        angvel_clip=base.config.angvel_clip)  # fmt: skip
+                rows.append({"skill": skill.name, "split": set_name, "axis": AXIS_NAMES[axis], "object": name,
+                             **figures})
+        return rows, rollout
+    finally:
+        env.close()
+
+
+# -- outputs ------------------------------------------------------------------------------------
+def write_skill_csv(rows: list[dict], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _mean(values: Sequence[float]) -> float:
+    return sum(values) / len(values) if values else math.nan
+
+
+def write_skill_markdown(rows: list[dict], path: Path) -> Path:
+    """Axes × objects per skill and set, cells ``clipped speed (rad/s) / TTF``; a mean row per
+    set (over its objects) and a mean column (over the axes)."""
+    axes = list(dict.fromkeys(r["axis"] for r in rows))
+    cell = {(r["skill"], r["split"], r["object"], r["axis"]): r for r in rows}
+    head = ["skill", "set", "object", *axes, "mean"]
+    lines = ["Cells: speed about the commanded axis k, ω·k clipped as in the rotation reward (rad/s) / "
+             "time-to-fall fraction.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]  # fmt: skip
+
+    def fmt(pairs: list[tuple[float, float]]) -> str:
+        return f"{_mean([p[0] for p in pairs]):.3f} / {_mean([p[1] for p in pairs]):.2f}"
+
+    for skill, split in dict.fromkeys((r["skill"], r["split"]) for r in rows):
+        objects = list(dict.fromkeys(r["object"] for r in rows if (r["skill"], r["split"]) == (skill, split)))
+        for name in [*objects, None]:  # None: the set's mean over its objects
+            per_axis = [[(cell[skill, split, o, a]["speed_clipped"], cell[skill, split, o, a]["ttf"])
+                         for o in ([name] if name else objects)] for a in axes]
+            cells = [fmt(p) for p in per_axis] + [fmt([x for p in per_axis for x in p])]
+            lines.append("| " + " | ".join([skill, split, name or f"**{split} mean**", *cells]) + " |")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def plot_skill_speeds(plt, rows: list[dict], path: Path) -> Path:
+    """Per-axis bars of the clipped speed (mean over a set's objects), one panel per skill,
+    one bar per object set."""
+    skills = list(dict.fromkeys(r["skill"] for r in rows))
+    axes = list(dict.fromkeys(r["axis"] for r in rows))
+    sets = list(dict.fromkeys(r["split"] for r in rows))
+    fig, panels = plt.subplots(1, len(skills), figsize=(4.2 * len(skills), 3.2), squeeze=False, sharey=True)
+    width = 0.8 / len(sets)
+    for ax, skill in zip(panels[0], skills, strict=True):
+        for j, split in enumerate(sets):
+            speeds = [_mean([r["speed_clipped"] for r in rows if (r["skill"], r["split"], r["axis"]) == (skill, split, a)])
+                      for a in axes]  # fmt: skip
+            xs = [i + (j - (len(sets) - 1) / 2) * width for i in range(len(axes))]
+            ax.bar(xs, speeds, width=width, label=split)
+        ax.axhline(0.0, color="black", linewidth=0.6)
+        ax.set_xticks(range(len(axes)), axes)
+        ax.set_title(skill), ax.set_xlabel("commanded axis")
+        ax.legend(fontsize="small")
+    panels[0][0].set_ylabel("clipped speed about the axis (rad/s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_skill_gif(plt, rollout: Rollout, axes: Sequence[int], path: Path, cfg: SkillVideoConfig) -> Path:
+    """One panel per commanded axis: the object's frame axes (x red, y green, z blue), the
+    commanded axis (black, through the object, dot at its + end) and the fingertips."""
+    from matplotlib.animation import PillowWriter
+
+    cols = min(len(axes), 3)
+    rows = -(-len(axes) // cols)
+    fig = plt.figure(figsize=(cfg.size * cols, cfg.size * rows))
+    panels = [fig.add_subplot(rows, cols, i + 1, projection="3d") for i in range(len(axes))]
+    centres = rollout.video_pos[:, 0]
+    writer = PillowWriter(fps=cfg.fps)
+    try:
+        with writer.saving(fig, str(path), dpi=cfg.dpi):
+            for t in range(rollout.video_pos.shape[1]):
+                for i, (ax, axis) in enumerate(zip(panels, axes, strict=True)):
+                    _draw_skill_frame(ax, rollout, i, t, axis, centres[i], cfg)
+                writer.grab_frame()
+    finally:
+        plt.close(fig)
+    return path
+
+
+def _draw_skill_frame(ax, rollout: Rollout, i: int, t: int, axis: int, centre: torch.Tensor,
+                      cfg: SkillVideoConfig) -> None:
+    ax.cla()
+    pos = rollout.video_pos[i, t]
+    _draw_axes(ax, pos, rollout.video_quat[i, t], cfg.axis_length, linewidth=2.5)
+    k = AXES[axis]
+    ends = torch.stack([pos - 1.5 * cfg.axis_length * k, pos + 1.5 * cfg.axis_length * k])
+    ax.plot(*ends.T.tolist(), color="black", linewidth=1.0)
+    ax.scatter(*ends[1:].T.tolist(), color="black", s=10)
+    tips = rollout.video_tips[i, t]
+    ax.scatter(tips[:, 0], tips[:, 1], tips[:, 2], color="dimgray", s=12)
+    r = cfg.view_radius
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre.tolist(), strict=True):
+        setter(c - r, c + r)
+    ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
+    state = "held" if bool(rollout.video_in_episode[i, t]) else "episode over"
+    ax.set_title(f"{AXIS_NAMES[axis]}: step {t} ({state})", fontsize=8)
+
