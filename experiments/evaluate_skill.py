@@ -15,12 +15,13 @@ Writes under ``out_dir``: ``skill.csv`` (one row per skill × axis × object, wi
 ``skill.png`` (clipped speed per axis, training vs held-out, a panel per skill) and
 ``skill_<skill>.gif`` (one rollout per axis: the object's frame, the axis, the fingertips).
 
-    python experiments/evaluate_skill.py                          # smoke: random skills, CPU
-    python experiments/evaluate_skill.py preset=full \\
-        teacher.checkpoint=runs/train_skill_teacher/seed0/latest.pt \\
-        student.checkpoint=runs/distill_skill/seed0/latest.pt
+    python experiments/evaluate_skill.py                  # smoke: random teacher and student, CPU
+    python experiments/evaluate_skill.py preset=full      # the teacher and student of record, GPU
+    python experiments/evaluate_skill.py preset=full student.checkpoint=null \\
+        teacher.checkpoint=runs/train_skill_teacher/seed0/latest.pt   # one teacher run alone
 
-A null checkpoint skips that skill (in the full preset), so either can be evaluated alone.
+A checkpoint is a path, a run folder or the name of a checkpoint of record ("teacher",
+"student"); a null checkpoint skips that skill unless ``<skill>.allow_untrained`` is set.
 """
 
 from __future__ import annotations

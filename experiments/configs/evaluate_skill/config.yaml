@@ -17,12 +17,12 @@ object_sets: [train, held-out]   # dexhier.envs.objects TRAIN_OBJECTS / HELDOUT_
 objects: null                 # null: every object of each set; a list keeps only those
 
 teacher:
-  checkpoint: null            # a train_skill_teacher checkpoint; null skips the teacher ...
+  checkpoint: null            # a train_skill_teacher checkpoint (path, run folder or "teacher" of record); null skips it ...
   allow_untrained: false      # ... unless this is set: a random teacher (smoke only)
   options:                    # the untrained teacher's TeacherConfig
     history_steps: 3
 student:
-  checkpoint: null            # a distill_skill checkpoint; null skips the student ...
+  checkpoint: null            # a distill_skill checkpoint (path, run folder or "student" of record); null skips it ...
   allow_untrained: false      # ... unless this is set: a random student (smoke only)
   options:                    # the untrained student's StudentConfig
     history_steps: 30
