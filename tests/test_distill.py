@@ -31,8 +31,8 @@ def test_distiller_lowers_both_losses_and_trains_the_action_rows():
     batch = _steps(64, torch.Generator().manual_seed(1))
     first = distiller.loss(batch)
     first["loss"].backward()
-    action_rows = student.head[-1].weight.grad[: student.config.num_joints]
-    assert action_rows.abs().sum() > 0  # the action head is part of the objective
+    assert student.action_head[-1].weight.grad.abs().sum() > 0  # the action head is part of the objective
+    assert student.latent_head[-2].weight.grad.abs().sum() > 0  # and so is z's (its last layer is the tanh)
     student.zero_grad(set_to_none=True)
     for _ in range(60):
         metrics = distiller.update(batch.reshape(8, 8))

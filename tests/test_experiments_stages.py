@@ -176,7 +176,7 @@ def test_planner_stage_collects_with_a_bf16_skill():
     try:
         assert parts.policy.skill_dtype == torch.bfloat16
         floats = {key: v.dtype for key, v in mb.items(True, True) if v.is_floating_point()}
-        assert ("prev_skill", "z") in floats and set(floats.values()) == {torch.float32}, floats
+        assert ("skill", "z") in floats and set(floats.values()) == {torch.float32}, floats
     finally:
         parts.env.close()
     with pytest.raises(ValueError, match="skill.autocast='fp8'"):
@@ -197,6 +197,27 @@ def test_planner_ablation_without_residual_trains():
         collector.shutdown(close_env=False)
         out = parts.learner.update(batch)
         assert torch.isfinite(out["loss_objective"]) and ("plan", "residual") not in batch.keys(True)
+    finally:
+        parts.env.close()
+
+
+def test_planner_gae_reads_the_next_steps_z(tmp_path):
+    """The critic reads z_t at the root and, on "next", z_{t+1} from the next observation: where
+    an episode goes on, that is the z the rollout computed at t+1."""
+    cfg = _cfg("train_planner", tmp_path, "env.num_worlds=4")
+    parts = build_planner_stage(cfg, torch.device("cpu"))
+    try:
+        assert parts.learner.critic_reads_z and parts.policy.skill.latent_in_keys[-1] == ("history", "depth_embedding")
+        collector = stage_collector(parts, frames_per_batch=4 * int(cfg.horizon), total_frames=4 * int(cfg.horizon))
+        batch = next(iter(collector))
+        collector.shutdown(close_env=False)
+        assert ("next", "skill", "z") not in batch.keys(True)
+        parts.learner.compute_advantage(batch)
+        nxt_z, z = batch.get(("next", "skill", "z")), batch.get(("skill", "z"))
+        goes_on = ~batch.get(("next", "done")).squeeze(-1)[:, :-1]
+        assert goes_on.any()
+        torch.testing.assert_close(nxt_z[:, :-1][goes_on], z[:, 1:][goes_on])
+        assert not torch.allclose(nxt_z, z)  # z_{t+1}, not a copy of z_t
     finally:
         parts.env.close()
 

@@ -51,7 +51,7 @@ def test_hierarchy_shapes_and_dtypes(batch):
     assert out["plan", "residual"].shape == (batch, 16)
     assert out["next", "history", "prev_plan", "axis"].shape == (batch, 6)
     assert torch.equal(out["next", "history", "prev_plan", "axis"][:, -1], out["plan", "axis"])
-    assert torch.equal(out["next", "prev_skill", "z"], out["skill", "z"])
+    assert "prev_skill" not in out.keys() and "prev_skill" not in out["next"].keys()  # z_t needs no state
 
 
 def test_hierarchy_deterministic_under_seed():
@@ -193,9 +193,9 @@ def test_export_gives_the_same_action():
     td = synthetic_obs(4)
     td["history", "prev_plan", "axis"] = torch.randint(0, 7, (4, 6))
     td["history", "prev_plan", "residual"] = torch.randn(4, 6, 16)
-    td["prev_skill", "z"] = torch.randn(4, 8)
     td["is_init"] = torch.zeros(4, 1, dtype=torch.bool)
     deploy = DeployablePolicy(policy)
+    assert ("skill", "z") not in deploy.input_keys and ("next", "skill", "z") not in deploy.output_keys
     args = [td.get(k) for k in deploy.input_keys]
     program = export_policy(policy, td.clone())
     exported = program.module()(*args)
@@ -214,7 +214,7 @@ def test_estimator_recursion_and_state_source(batch):
     cfg = EstimatorConfig(d_model=32, num_layers=1, ff_dim=64)
     est = StateEstimator(cfg)
     td = synthetic_obs(batch)
-    td["prev_skill", "z"] = torch.zeros(batch, 8)
+    td["skill", "z"] = torch.zeros(batch, 8)
     out = est(td)
     assert out["estimate", "object_pos"].shape == (batch, 3)
     q = out["estimate", "object_quat"]
@@ -223,7 +223,7 @@ def test_estimator_recursion_and_state_source(batch):
     assert torch.allclose(out["estimate", "object_pos"], td["object_pos_obs"], atol=1e-6)
     # Recursion: the next step reads the written state and its last input pose is ŝ_t.
     nxt = synthetic_obs(batch, seed=1)
-    nxt["prev_skill", "z"] = torch.zeros(batch, 8)
+    nxt["skill", "z"] = torch.zeros(batch, 8)
     nxt["is_init"] = torch.zeros(batch, 1, dtype=torch.bool)  # the episode goes on (InitTracker's flag)
     nxt.update(out["next"])
     with torch.no_grad():
@@ -348,8 +348,62 @@ def test_a_window_without_is_init_is_refused():
     # the primer's zero windows read as real history would pin the estimate to a zero quaternion
     est = StateEstimator(EstimatorConfig(d_model=32, num_layers=1, ff_dim=64))
     td = synthetic_obs(2)
-    td["prev_skill", "z"] = torch.zeros(2, 8)
+    td["skill", "z"] = torch.zeros(2, 8)
     nxt = synthetic_obs(2, seed=1).update(est(td)["next"])
-    nxt["prev_skill", "z"] = torch.zeros(2, 8)
+    nxt["skill", "z"] = torch.zeros(2, 8)
     with pytest.raises(KeyError, match="InitTracker"):
         est(nxt)
+
+
+SMALL_STUDENT = dict(d_model=32, num_layers=1, ff_dim=64, head_hidden=(64,))
+
+
+def _skill(kind: str):
+    return make_teacher_skill() if kind == "teacher" else StudentSkill(StudentConfig(**SMALL_STUDENT))
+
+
+def _estimated_policy(kind: str):
+    cfg = PlannerConfig(**SMALL)
+    est = StateEstimator(EstimatorConfig(d_model=32, num_layers=1, ff_dim=64))
+    return HierarchicalPolicy(make_planner_actor(cfg), _skill(kind), config=cfg, estimator=est)
+
+
+@pytest.mark.parametrize("kind", ["teacher", "student"])
+def test_planner_and_estimator_read_the_z_the_skill_writes_this_step(kind):
+    """z_t, not z_{t-1}: the skill's latent half runs before the estimator and the planner."""
+    torch.manual_seed(0)
+    policy = _estimated_policy(kind)
+    first = policy(synthetic_obs(3, seed=0))
+    td = synthetic_obs(3, seed=1).update(first["next"])  # the next step, its windows at the root
+    td["is_init"] = torch.zeros(3, 1, dtype=torch.bool)
+    expected = policy.skill.latent(td.clone())["skill", "z"]  # the skill alone, on this step's inputs
+    out = policy(td)
+    z = out["skill", "z"]
+    assert not torch.allclose(z, first["skill", "z"])  # so reading z_{t-1} would show
+    torch.testing.assert_close(z, expected, rtol=0, atol=0)
+    torch.testing.assert_close(out["plan", "obs"][:, -8:], z, rtol=0, atol=0)  # the planner's feedback input
+    torch.testing.assert_close(out["next", "estimate", "features"][:, -1, -8:], z, rtol=0, atol=0)  # f_t's z
+
+
+@pytest.mark.parametrize("kind", ["teacher", "student"])
+@pytest.mark.parametrize("estimated", [False, True])
+def test_hierarchy_runs_on_its_declared_inputs_and_declares_what_it_writes(kind, estimated):
+    cfg = PlannerConfig(**SMALL)
+    policy = _estimated_policy(kind) if estimated else HierarchicalPolicy(make_planner_actor(cfg), _skill(kind),
+                                                                          config=cfg)  # fmt: skip
+    assert ("skill", "z") not in policy.in_keys and "rot_axis" not in policy.in_keys
+    assert {("skill", "z"), ("skill", "action"), ("plan", "rot_axis"), "action"} <= set(policy.out_keys)
+    assert not [k for k in [*policy.in_keys, *policy.out_keys] if "prev_skill" in k]
+    assert "prev_skill" not in policy.make_tensordict_primer().primers.keys()
+    out = policy(synthetic_obs(3).select(*policy.in_keys, strict=False))  # missing windows start fresh
+    written = set(out.keys(True, True)) - set(policy.in_keys)
+    assert written <= set(policy.out_keys), written - set(policy.out_keys)
+
+
+def test_a_skill_without_halves_is_refused():
+    from tensordict.nn import TensorDictModule
+
+    whole = TensorDictModule(torch.nn.Linear(3, 16), in_keys=["rot_axis"], out_keys=[("skill", "action")])
+    cfg = PlannerConfig(**SMALL)
+    with pytest.raises(TypeError, match="latent"):
+        HierarchicalPolicy(make_planner_actor(cfg), whole, config=cfg)

@@ -35,6 +35,7 @@ from dexhier.modules.skill_ppo import make_skill_ppo_actor
 from dexhier.modules.skill_student import StudentConfig, StudentSkill, history_bytes
 from dexhier.modules.skill_teacher import (
     TeacherConfig,
+    TeacherSkill,
     TeacherSkillNet,
     make_teacher_critic,
     make_teacher_skill,
@@ -46,7 +47,7 @@ __all__ = [
     "DepthEncoder", "DepthEncoderConfig", "EstimatorConfig", "FromScratchConfig", "FromScratchNet",
     "HeuristicPlanner", "HierarchicalPolicy", "IndependentNormal", "LearnedScale", "PlannerConfig",
     "PlannerFeatures", "PlannerNet", "PlannerStateSource", "SequenceEncoder", "StateEstimator",
-    "StudentConfig", "StudentSkill", "SyncFreeCategorical", "TeacherConfig", "TeacherSkillNet",
+    "StudentConfig", "StudentSkill", "SyncFreeCategorical", "TeacherConfig", "TeacherSkill", "TeacherSkillNet",
     "axis_index_to_vector", "build_mlp", "combine_actions", "export_policy", "history_bytes",
     "keys", "make_depth_embedding_module", "make_from_scratch_actor", "make_planner_actor",
     "make_planner_critic", "make_skill_ppo_actor", "make_teacher_critic", "make_teacher_skill",

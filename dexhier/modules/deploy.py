@@ -5,9 +5,10 @@
 hierarchy with the planner's mode (argmax axis, mean residual) and returns one tensor per key
 of ``output_keys``: ``"action"`` [B, 16], ``("plan", "axis")`` [B], then every recurrent window
 for the next step (the ``("next", ...)`` keys of the planner, the skill and the estimator),
-which the 20 Hz control loop feeds back as the corresponding inputs. The last input is
-``"is_init"`` [B, 1] (bool): True on an episode's first step, where every window is rebuilt
-from the current observation (STOP axes, zero residuals and z, the observed pose for the
+which the 20 Hz control loop feeds back as the corresponding inputs. The skill's z is no
+such state: the program computes z_t from the current inputs before its planner runs. The last
+input is ``"is_init"`` [B, 1] (bool): True on an episode's first step, where every window is
+rebuilt from the current observation (STOP axes, zero residuals, the observed pose for the
 estimator, the current depth embedding), so the loop may pass any placeholder state there.
 
 Example:

@@ -3,7 +3,8 @@
 Per step (batch ``[B]``, W = ``window``, K = ``pose_history``):
 
 * in: ``"joint_pos"`` θ_t [B, 16], ``"joint_target"`` a_{t-1} [B, 16] (the targets the last
-  action set), ``("prev_skill", "z")`` [B, 8] (the skill feedback, see ``hierarchical``),
+  action set), ``("skill", "z")`` [B, 8] (z_t, the skill feedback of this step: the hierarchy
+  runs the skill's axis-free latent half first, see ``hierarchical``),
   recurrent state ``("estimate", "features")`` [B, W, 3·16 + 9 + 8] (f up to t-1) and
   ``("history", "estimate", "pose")`` [B, K, 7] (ŝ up to t-1: position 3 + quaternion 4), and
   for resets ``"object_pos_obs"`` / ``"object_quat_obs"``: a fresh episode (``"is_init"``) or a
@@ -21,7 +22,7 @@ Example:
     >>> from tensordict import TensorDict
     >>> est = StateEstimator(EstimatorConfig())
     >>> td = TensorDict({"joint_pos": torch.zeros(2, 16), "joint_target": torch.zeros(2, 16),
-    ...     ("prev_skill", "z"): torch.zeros(2, 8), "object_pos_obs": torch.zeros(2, 3),
+    ...     ("skill", "z"): torch.zeros(2, 8), "object_pos_obs": torch.zeros(2, 3),
     ...     "object_quat_obs": torch.tensor([1.0, 0, 0, 0]).expand(2, 4)}, [2])
     >>> est(td)["history", "estimate", "object_quat"].shape
     torch.Size([2, 6, 4])
@@ -38,7 +39,6 @@ from torch import nn
 from torchrl.envs.transforms import TensorDictPrimer
 
 from dexhier.modules import keys
-from dexhier.modules.planner_inputs import PREV_SKILL_Z
 from dexhier.modules.recurrent import make_window_primer, next_key, push_window, read_window
 from dexhier.modules.rotations import quat_multiply, quat_normalize, quat_to_rot6d, rot6d_to_quat
 from dexhier.modules.transformer import SequenceEncoder
@@ -90,7 +90,7 @@ class StateEstimator(TensorDictModuleBase):
     def __init__(self, config: EstimatorConfig):
         super().__init__()
         self.config = config
-        self.in_keys = [keys.JOINT_POS, keys.JOINT_TARGET, PREV_SKILL_Z, FEATURE_WINDOW, POSE_HISTORY,
+        self.in_keys = [keys.JOINT_POS, keys.JOINT_TARGET, keys.SKILL_Z, FEATURE_WINDOW, POSE_HISTORY,
                         keys.OBJECT_POS_OBS, keys.OBJECT_QUAT_OBS]  # fmt: skip
         self.out_keys = [keys.ESTIMATE_POS, keys.ESTIMATE_QUAT, keys.history_key(keys.ESTIMATE_POS),
                          keys.history_key(keys.ESTIMATE_QUAT), next_key(FEATURE_WINDOW), next_key(POSE_HISTORY)]  # fmt: skip
@@ -117,7 +117,7 @@ class StateEstimator(TensorDictModuleBase):
         poses = read_window(tensordict, POSE_HISTORY, observed, cfg.pose_history)
         last = poses[:, -1]
         f_t = torch.cat([theta, target, theta - target, last[..., :3], quat_to_rot6d(last[..., 3:]),
-                         tensordict.get(PREV_SKILL_Z)], dim=-1)  # fmt: skip
+                         tensordict.get(keys.SKILL_Z)], dim=-1)  # fmt: skip
         window = push_window(read_window(tensordict, FEATURE_WINDOW, f_t, cfg.window), f_t)
         pose = self.step(window, last)
         history = push_window(poses, pose)

@@ -1,27 +1,31 @@
-"""The hierarchy: (estimator →) state source → planner → frozen skill → final action.
+"""The hierarchy: skill latent → (estimator →) state source → planner → skill action → final action.
 
 Per control step, on a TensorDict with batch ``[B]``:
 
 1. Recurrent state is read (missing or ``"is_init"`` → reset): ``("history", "prev_plan",
-   "axis")`` [B, K] (reset STOP), ``("history", "prev_plan", "residual")`` [B, K, 16] (reset 0),
-   ``("prev_skill", "z")`` [B, 8] (reset 0), the skill feedback z_{t-1}: the skill runs after
-   the planner, so the latent of the previous step is what the planner can see; it describes
-   slowly varying object physics, so z_{t-1} ≈ z_t.
-2. Optional ``estimator`` writes ``("history", "estimate", ...)``; ``state_source`` fills
-   ``("history", "planner_state", ...)`` from noisy observations or estimates.
-3. ``planner`` samples ``("plan", "axis")`` [B] and ``("plan", "residual")`` [B, 16].
-4. The frozen skill runs with ``"rot_axis"`` set to the chosen axis (also written to
-   ``("plan", "rot_axis")`` [B, 3]) and writes ``("skill", "action")``, ``("skill", "z")``.
-5. ``"action"`` [B, 16] = clamp(a_skill · 1[axis ≠ STOP] + a_res, -1, 1). **STOP** replaces the
+   "axis")`` [B, K] (reset STOP) and ``("history", "prev_plan", "residual")`` [B, K, 16]
+   (reset 0).
+2. The frozen skill's latent half (``skill.latent``) writes ``("skill", "z")`` [B, 8], z_t, and
+   whatever its action half needs (the student's ``("skill", "encoding")`` and depth-embedding
+   window). It reads no ``"rot_axis"``, so z_t exists before the planner has chosen the axis.
+3. Optional ``estimator`` writes ``("history", "estimate", ...)`` from z_t and the
+   proprioception; ``state_source`` fills ``("history", "planner_state", ...)`` from noisy
+   observations or estimates.
+4. ``planner`` reads z_t (with skill feedback) and samples ``("plan", "axis")`` [B] and
+   ``("plan", "residual")`` [B, 16].
+5. The skill's action half (``skill.act``) runs with ``"rot_axis"`` set to the chosen axis (also
+   written to ``("plan", "rot_axis")`` [B, 3]) and writes ``("skill", "action")``.
+6. ``"action"`` [B, 16] = clamp(a_skill · 1[axis ≠ STOP] + a_res, -1, 1). **STOP** replaces the
    skill action by zero: with relative actions (target += a / 24) that holds the PD targets,
    so the hand keeps its grasp while the residual can still make small corrections.
-6. Updated windows go to ``("next", ...)`` (see ``recurrent``): the past planner actions and
-   ``("next", "prev_skill", "z")``. Add :meth:`make_tensordict_primer` and ``InitTracker``
-   to the env.
+7. Updated windows go to ``("next", ...)`` (see ``recurrent``): the past planner actions.
+   Add :meth:`make_tensordict_primer` and ``InitTracker`` to the env.
 
 The skill's parameters have ``requires_grad=False`` and it stays in eval mode even when
 ``.train()`` is called on the hierarchy. Train the planner with
-``ClipPPOLoss(policy.planner, make_planner_critic(cfg), entropy_coeff=cfg.entropy_coeffs())``.
+``ClipPPOLoss(policy.planner, make_planner_critic(cfg), entropy_coeff=cfg.entropy_coeffs())``;
+a critic that reads z on ``"next"`` needs z_{t+1} there, which :meth:`skill_latent` computes
+from the next observations (``stages.planner.PlannerLearner`` does it before GAE).
 
 Example:
     >>> import torch
@@ -53,7 +57,6 @@ from dexhier.modules.planner import PlannerStateSource
 from dexhier.modules.planner_inputs import (
     HIST_PREV_AXIS,
     HIST_PREV_RESIDUAL,
-    PREV_SKILL_Z,
     PlannerConfig,
     PlannerFeatures,
 )
@@ -62,9 +65,10 @@ from dexhier.modules.recurrent import (
     make_window_primer,
     next_key,
     push_window,
-    read_state,
     read_window,
 )
+
+SKILL_HALVES = ("latent", "act", "latent_in_keys", "latent_out_keys", "act_in_keys", "act_out_keys")
 
 
 def combine_actions(skill_action: torch.Tensor, residual: torch.Tensor, axis: torch.Tensor) -> torch.Tensor:
@@ -78,13 +82,17 @@ class HierarchicalPolicy(TensorDictModuleBase):
 
     Args:
         planner: the planner actor from ``make_planner_actor(config)``.
-        skill: a skill module reading ``"rot_axis"`` and writing ``("skill", "action")`` and
-            ``("skill", "z")`` (``make_teacher_skill`` or ``StudentSkill``); it is frozen here.
+        skill: a skill with two halves (``make_teacher_skill`` or ``StudentSkill``): ``latent(td)``
+            writes ``("skill", "z")`` without reading ``"rot_axis"``, ``act(td)`` writes
+            ``("skill", "action")`` from what ``latent`` wrote and ``"rot_axis"``; each declares
+            its keys (``latent_in_keys``, ``latent_out_keys``, ``act_in_keys``,
+            ``act_out_keys``). It is frozen here.
         config: the planner's :class:`PlannerConfig` (history length, residual switch).
         state_source: where the planner's object state comes from (default: the estimate when
             an ``estimator`` is given, else the noisy observation).
-        estimator: optional ``StateEstimator`` run first; the planner then reads its estimate
-            (a ``"noisy"`` source beside an estimator is refused: it would run unread).
+        estimator: optional ``StateEstimator``, run after the skill's latent half; the planner
+            then reads its estimate (a ``"noisy"`` source beside an estimator is refused: it
+            would run unread).
         skill_dtype: run the frozen skill under ``torch.autocast`` in this dtype
             (``torch.bfloat16`` or ``torch.float16``; None: full precision). Its outputs are cast
             back to float32, so specs, buffers and the planner's loss are unchanged; only the
@@ -105,6 +113,11 @@ class HierarchicalPolicy(TensorDictModuleBase):
         super().__init__()
         if skill_dtype not in (None, torch.bfloat16, torch.float16):
             raise ValueError(f"skill_dtype must be None, torch.bfloat16 or torch.float16, got {skill_dtype}")
+        missing = [name for name in SKILL_HALVES if not hasattr(skill, name)]
+        if missing:
+            raise TypeError(f"the skill ({type(skill).__name__}) lacks {missing}: the hierarchy runs its latent "
+                            "half before the planner and its action half after; pass make_teacher_skill(...) or "
+                            "StudentSkill(...)")  # fmt: skip
         built_for = [m.config for m in planner.modules() if isinstance(m, PlannerFeatures)]
         if built_for and built_for[0] != config:
             # a shorter window here than the planner reads would be padded silently by last_steps
@@ -122,23 +135,25 @@ class HierarchicalPolicy(TensorDictModuleBase):
         self.state_source = state_source
         self.estimator = estimator
         stages = [*([estimator] if estimator else []), self.state_source, planner, self.skill]
-        self.in_keys = self._leaf_in_keys(stages)
+        self.in_keys = self._leaf_in_keys(stages, produced=self.skill.latent_out_keys)
         self.out_keys = list(dict.fromkeys([
             keys.ACTION, keys.PLAN_ROT_AXIS, *(k for m in stages for k in m.out_keys), *self._next_state_keys(),
         ]))  # fmt: skip
 
     @staticmethod
-    def _leaf_in_keys(stages: list) -> list:
-        """What the caller must provide: every stage's inputs less what an earlier stage writes.
-        ``"rot_axis"`` is the planner's choice and ``"params"`` its distribution's own inputs."""
-        produced, leaves = {keys.ROT_AXIS, "params"}, []
+    def _leaf_in_keys(stages: list, *, produced: list) -> list:
+        """What the caller must provide: every stage's inputs less what an earlier stage writes,
+        listed in the order of ``stages``. ``produced``: the skill latent's outputs (it runs
+        first, so they are no input of any stage); ``"rot_axis"`` is the planner's choice and
+        ``"params"`` its distribution's own inputs."""
+        produced, leaves = {keys.ROT_AXIS, "params", *produced}, []
         for module in stages:
             leaves += [k for k in module.in_keys if k not in produced and k not in leaves]
             produced.update(module.out_keys)
         return leaves
 
     def _next_state_keys(self) -> list:
-        state = [HIST_PREV_AXIS, PREV_SKILL_Z] + ([HIST_PREV_RESIDUAL] if self.config.use_residual else [])
+        state = [HIST_PREV_AXIS] + ([HIST_PREV_RESIDUAL] if self.config.use_residual else [])
         return [next_key(k) for k in state]
 
     def train(self, mode: bool = True):
@@ -152,26 +167,41 @@ class HierarchicalPolicy(TensorDictModuleBase):
         read_window(td, HIST_PREV_AXIS, stop, k)
         if self.config.use_residual:
             read_window(td, HIST_PREV_RESIDUAL, ref.new_zeros(b, n), k)
-        read_state(td, PREV_SKILL_Z, ref.new_zeros(b, self.config.latent_dim))
 
-    def _run_skill(self, td: TensorDictBase, rot_axis: torch.Tensor) -> TensorDictBase:
-        skill_td = td.select(*self.skill.in_keys, IS_INIT, strict=False)
-        skill_td.set(keys.ROT_AXIS, rot_axis)
+    def _run_frozen(self, half, inputs: TensorDictBase, out_keys: list) -> TensorDictBase:
+        """One half of the skill on ``inputs``, without gradients, in ``skill_dtype``; float32 out."""
         dtype = self.skill_dtype
         if dtype is None:
             with torch.no_grad():
-                return self.skill(skill_td)
-        with torch.no_grad(), torch.autocast(rot_axis.device.type, dtype=dtype):
-            out = self.skill(skill_td)
-        for key in self.skill.out_keys:  # back to float32: the env's specs and the buffers hold it
+                return half(inputs)
+        device = next(self.skill.parameters()).device.type
+        with torch.no_grad(), torch.autocast(device, dtype=dtype):
+            out = half(inputs)
+        for key in out_keys:  # back to float32: the env's specs and the buffers hold it
             value = out.get(key)
             if value.dtype == dtype:
                 out.set(key, value.float())
         return out
 
+    def skill_latent(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """The frozen skill's latent half on ``tensordict`` [B] (which it leaves untouched).
+
+        Returns a new TensorDict holding the skill's ``latent_out_keys``: ``("skill", "z")``
+        [B, 8] and what the action half reads. Also gives z_{t+1} from a batch's ``"next"``
+        observations, for a critic that reads z there.
+        """
+        inputs = tensordict.select(*self.skill.latent_in_keys, IS_INIT, strict=False)
+        out = self._run_frozen(self.skill.latent, inputs, self.skill.latent_out_keys)
+        return out.select(*self.skill.latent_out_keys)
+
+    def _skill_action(self, td: TensorDictBase, rot_axis: torch.Tensor) -> torch.Tensor:
+        inputs = td.select(*self.skill.act_in_keys, strict=False).set(keys.ROT_AXIS, rot_axis)
+        return self._run_frozen(self.skill.act, inputs, self.skill.act_out_keys).get(keys.SKILL_ACTION)
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         td = tensordict
         self._read_recurrent_state(td, td.get(keys.GOAL_QUAT))
+        td.update(self.skill_latent(td))  # z_t: before the planner, which reads it
         if self.estimator is not None:
             self.estimator(td)
         self.state_source(td)
@@ -179,24 +209,21 @@ class HierarchicalPolicy(TensorDictModuleBase):
         axis = td.get(keys.PLAN_AXIS)
         residual = td.get(keys.PLAN_RESIDUAL, None)
         rot_axis = axis_index_to_vector(axis, dtype=td.get(keys.GOAL_QUAT).dtype)
-        skill_out = self._run_skill(td, rot_axis)
-        for key in self.skill.out_keys:
-            td.set(key, skill_out.get(key))
-        skill_action = td.get(keys.SKILL_ACTION)
+        skill_action = self._skill_action(td, rot_axis)
         if residual is None:  # the "no residual" ablation
             residual = torch.zeros_like(skill_action)
+        td.set(keys.SKILL_ACTION, skill_action)
         td.set(keys.PLAN_ROT_AXIS, rot_axis)
         td.set(keys.ACTION, combine_actions(skill_action, residual, axis))
         td.set(next_key(HIST_PREV_AXIS), push_window(td.get(HIST_PREV_AXIS), axis))
         if self.config.use_residual:
             td.set(next_key(HIST_PREV_RESIDUAL), push_window(td.get(HIST_PREV_RESIDUAL), residual))
-        td.set(next_key(PREV_SKILL_Z), td.get(keys.SKILL_Z))
         return td
 
     def make_tensordict_primer(self) -> TensorDictPrimer:
         """Env transform creating the planner's recurrent keys (zeros) at reset."""
         k, n = self.config.history_steps, self.config.num_joints
-        shapes = {HIST_PREV_AXIS: (k,), PREV_SKILL_Z: (self.config.latent_dim,)}
+        shapes = {HIST_PREV_AXIS: (k,)}
         if self.config.use_residual:
             shapes[HIST_PREV_RESIDUAL] = (k, n)
         return make_window_primer(shapes, dtypes={HIST_PREV_AXIS: torch.int64})

@@ -38,7 +38,8 @@ PLAN_ROT_AXIS: NestedKey = ("plan", "rot_axis")  # [B, 3] unit vector of the cho
 PLAN_OBS: NestedKey = ("plan", "obs")  # [B, planner input width]
 SKILL_ACTION: NestedKey = ("skill", "action")  # [B, 16] deterministic skill action
 SKILL_SCALE: NestedKey = ("skill", "scale")  # [B, 16] exploration std of the skill
-SKILL_Z: NestedKey = ("skill", "z")  # [B, 8] extrinsics latent
+SKILL_Z: NestedKey = ("skill", "z")  # [B, 8] extrinsics latent z_t (axis-free)
+SKILL_ENCODING: NestedKey = ("skill", "encoding")  # [B, d_model] the student's axis-free history encoding
 ESTIMATE_POS: NestedKey = ("estimate", "object_pos")  # [B, 3]
 ESTIMATE_QUAT: NestedKey = ("estimate", "object_quat")  # [B, 4] unit, wxyz
 # Previous planner actions, as an observation (a_plan_{t-1}); their history is the planner's

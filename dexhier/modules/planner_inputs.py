@@ -15,14 +15,15 @@ quaternions enter as 6-D; ζ = q_goal ⊗ conj(q)):
 
 ``plan_actions`` is the paper's input. Without the residual head (``use_residual=False``) a
 past action is the 7-D one-hot only (``plan_actions`` → 138). With skill feedback
-(``use_skill_feedback=True``) z (8) is appended.
+(``use_skill_feedback=True``) the skill's z_t (8) is appended: the latent of the current step,
+which the hierarchy computes before the planner acts (the skill's latent half reads no axis).
 
 Keys read (``[B]`` batch): ``("history", "planner_state", "object_pos")`` [B, K, 3] and
 ``("history", "planner_state", "object_quat")`` [B, K, 4] (filled by ``PlannerStateSource``),
 ``"goal_quat"`` [B, 4], ``("history", "prev_plan", "axis")`` [B, K] int64 and
 ``("history", "prev_plan", "residual")`` [B, K, 16] (kept by ``HierarchicalPolicy``),
 ``("history", "joint_pos")`` / ``("history", "joint_target")`` [B, K, 16], and
-``("prev_skill", "z")`` [B, 8]. Only the keys the chosen set needs are read. Writes
+``("skill", "z")`` [B, 8]. Only the keys the chosen set needs are read. Writes
 ``("plan", "obs")`` [B, width].
 
 Example:
@@ -50,7 +51,6 @@ from dexhier.modules.rotations import quat_conjugate, quat_multiply, quat_to_rot
 
 PLANNER_INPUT_SETS: tuple[str, ...] = ("quat_diff", "position", "history", "plan_actions", "proprioception")
 
-PREV_SKILL_Z = ("prev_skill", "z")
 HIST_STATE_POS = keys.history_key(keys.PLANNER_OBJECT_POS)
 HIST_STATE_QUAT = keys.history_key(keys.PLANNER_OBJECT_QUAT)
 HIST_PREV_AXIS = keys.history_key(keys.PREV_PLAN_AXIS)
@@ -64,7 +64,7 @@ class PlannerConfig:
     Args:
         inputs: one of :data:`PLANNER_INPUT_SETS` (see the module docstring table).
         use_residual: add the 16-D Gaussian residual head (off: the categorical only).
-        use_skill_feedback: append the skill's z to the input.
+        use_skill_feedback: append the skill's z_t to the input.
         history_steps: K, steps of state/action history (6 in the paper).
         num_joints: hand joints (16). latent_dim: width of z (8).
         hidden: hidden widths of the 3-layer MLP. activation: their activation.
@@ -148,7 +148,7 @@ class PlannerFeatures(TensorDictModuleBase):
         if config.uses("proprioception"):
             in_keys += [keys.history_key(keys.JOINT_POS), keys.history_key(keys.JOINT_TARGET)]
         if config.use_skill_feedback:
-            in_keys.append(PREV_SKILL_Z)
+            in_keys.append(keys.SKILL_Z)
         self.in_keys = in_keys
         self.out_keys = [keys.PLAN_OBS]
 
@@ -172,6 +172,6 @@ class PlannerFeatures(TensorDictModuleBase):
             for key in (keys.JOINT_POS, keys.JOINT_TARGET):
                 parts.append(last_steps(tensordict.get(keys.history_key(key)), k, batch_ndim=nb).flatten(-2))
         if cfg.use_skill_feedback:
-            parts.append(tensordict.get(PREV_SKILL_Z))
+            parts.append(tensordict.get(keys.SKILL_Z))
         tensordict.set(keys.PLAN_OBS, torch.cat(parts, dim=-1))
         return tensordict

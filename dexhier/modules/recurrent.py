@@ -135,16 +135,3 @@ def make_window_primer(
     )
     return SyncFreePrimer(spec, expand_specs=True)
 
-
-def read_state(tensordict: TensorDictBase, key: NestedKey, reset_value: torch.Tensor) -> torch.Tensor:
-    """A single-step state ``[B, *F]`` at ``key``; missing or ``"is_init"`` → ``reset_value``."""
-    state = tensordict.get(key, None)
-    if state is None:
-        state = reset_value
-    else:
-        is_init = tensordict.get(IS_INIT, None)
-        if is_init is not None:
-            mask = is_init.reshape(-1, *([1] * (state.ndim - 1)))
-            state = torch.where(mask, reset_value, state.to(reset_value.dtype))
-    tensordict.set(key, state)
-    return state

@@ -9,8 +9,15 @@ Keys (batch ``[B]``, ``T`` = ``history_steps``):
   own recurrent state, see ``recurrent``; missing or ``"is_init"`` → filled with the current
   embedding); ``"rot_axis"`` [B, 3].
 * out: ``("skill", "action")`` [B, 16], ``("skill", "z")`` [B, 8] (tanh, like the teacher's, for
-  distillation by MSE), ``"depth_embedding"`` [B, 32], and ``("next", "history",
-  "depth_embedding")`` [B, T, 32], the window up to t.
+  distillation by MSE), ``("skill", "encoding")`` [B, d_model], ``"depth_embedding"`` [B, 32],
+  and ``("next", "history", "depth_embedding")`` [B, T, 32], the window up to t.
+
+Two halves, so that a planner can read z_t before it picks the axis. :meth:`StudentSkill.latent`
+encodes the history *without* the axis (the transformer's summary token is a learned one) and
+writes the encoding and z = tanh(MLP(encoding)); :meth:`StudentSkill.act` writes the action
+from an MLP over [encoding, axis]. The axis enters only the action head, so z describes the
+object and the grasp, the same for every command (STOP's zero axis included), as the
+teacher's z (a function of the privileged info) does. Calling the module runs both halves.
 
 Why embeddings and not images: the CNN runs once per step on the current frame and the
 history holds 32 floats per step. For 16,384 worlds × 30 steps in float32,
@@ -24,12 +31,13 @@ Example:
     >>> import torch
     >>> from tensordict import TensorDict
     >>> student = StudentSkill(StudentConfig())
-    >>> td = TensorDict({("history", "joint_pos"): torch.zeros(2, 30, 16),
-    ...     ("history", "joint_target"): torch.zeros(2, 30, 16),
-    ...     "depth": torch.zeros(2, 1, 40, 40), "rot_axis": torch.zeros(2, 3)}, [2])
-    >>> out = student(td)
+    >>> obs = lambda: TensorDict({("history", "joint_pos"): torch.zeros(2, 30, 16),
+    ...     ("history", "joint_target"): torch.zeros(2, 30, 16), "depth": torch.zeros(2, 1, 40, 40)}, [2])
+    >>> out = student(obs().set("rot_axis", torch.eye(3)[:2]))
     >>> out["skill", "action"].shape, out["next", "history", "depth_embedding"].shape
     (torch.Size([2, 16]), torch.Size([2, 30, 32]))
+    >>> torch.equal(student.latent(obs())["skill", "z"], out["skill", "z"])  # z reads no axis
+    True
 """
 
 from __future__ import annotations
@@ -61,7 +69,8 @@ class StudentConfig:
         latent_dim: width of the predicted z (must equal the teacher's, 8).
         depth: the depth CNN layout (its last channel count is the embedding width, 32).
         d_model, num_heads, num_layers, ff_dim: transformer sizes.
-        head_hidden: hidden widths of the action/z head MLP.
+        head_hidden: hidden widths of the action head MLP (over [encoding, axis]).
+        latent_hidden: hidden widths of the z head MLP (over the encoding).
         activation: head activation name.
     """
 
@@ -74,6 +83,7 @@ class StudentConfig:
     num_layers: int = 2
     ff_dim: int = 128
     head_hidden: tuple[int, ...] = (256, 128)
+    latent_hidden: tuple[int, ...] = (128,)
     activation: str = "elu"
 
     def __post_init__(self):
@@ -85,6 +95,7 @@ class StudentConfig:
                 f"StudentConfig.d_model={self.d_model} must be divisible by num_heads={self.num_heads}"
             )
         check_widths(self.head_hidden, field="StudentConfig.head_hidden")
+        check_widths(self.latent_hidden, field="StudentConfig.latent_hidden")
         check_activation(self.activation, field="StudentConfig.activation")
 
     @property
@@ -98,8 +109,22 @@ def history_bytes(num_worlds: int, config: StudentConfig, *, bytes_per_float: in
     return num_worlds * config.history_steps * config.step_dim * bytes_per_float
 
 
+def _refuse_axis_conditioned_encoder(state_dict, prefix, *_):
+    # a student whose encoder read the axis: its z depends on the command, so no weights carry over
+    if f"{prefix}encoder.context.weight" in state_dict:
+        raise ValueError("this student state_dict has an axis-conditioned encoder (encoder.context) and one "
+                         "head for action and z; StudentSkill encodes without the axis and has latent_head and "
+                         "action_head: distil a new student (experiments/distill_skill.py)")  # fmt: skip
+
+
 class StudentSkill(TensorDictModuleBase):
     """Depth + proprioception student; see the module docstring for keys, shapes and memory.
+
+    * :meth:`latent`: ``latent_in_keys`` (joint histories, depth, the embedding window) →
+      ``latent_out_keys`` (``("skill", "z")``, ``("skill", "encoding")``, the embedding and its
+      next window).
+    * :meth:`act`: ``act_in_keys`` (``("skill", "encoding")``, ``"rot_axis"``) →
+      ``("skill", "action")``.
 
     Args:
         config: a :class:`StudentConfig`.
@@ -108,49 +133,56 @@ class StudentSkill(TensorDictModuleBase):
     def __init__(self, config: StudentConfig):
         super().__init__()
         self.config = config
-        self.in_keys = [
-            keys.history_key(keys.JOINT_POS),
-            keys.history_key(keys.JOINT_TARGET),
-            keys.DEPTH,
-            _DEPTH_WINDOW,
-            keys.ROT_AXIS,
-        ]
-        self.out_keys = [keys.SKILL_ACTION, keys.SKILL_Z, keys.DEPTH_EMBEDDING, next_key(_DEPTH_WINDOW)]
+        self.latent_in_keys = [keys.history_key(keys.JOINT_POS), keys.history_key(keys.JOINT_TARGET), keys.DEPTH,
+                               _DEPTH_WINDOW]  # fmt: skip
+        self.latent_out_keys = [keys.SKILL_Z, keys.SKILL_ENCODING, keys.DEPTH_EMBEDDING, next_key(_DEPTH_WINDOW)]
+        self.act_in_keys, self.act_out_keys = [keys.SKILL_ENCODING, keys.ROT_AXIS], [keys.SKILL_ACTION]
+        self.in_keys = [*self.latent_in_keys, keys.ROT_AXIS]
+        self.out_keys = [*self.act_out_keys, *self.latent_out_keys]
         self.depth_encoder = DepthEncoder(config.depth)
         self.encoder = SequenceEncoder(
-            in_dim=config.step_dim, max_steps=config.history_steps, context_dim=3,
-            d_model=config.d_model, num_heads=config.num_heads,
-            num_layers=config.num_layers, ff_dim=config.ff_dim,
+            in_dim=config.step_dim, max_steps=config.history_steps, d_model=config.d_model,
+            num_heads=config.num_heads, num_layers=config.num_layers, ff_dim=config.ff_dim,
         )  # fmt: skip
-        self.head = build_mlp(
-            config.d_model, config.head_hidden, config.num_joints + config.latent_dim,
-            activation=config.activation,
-        )  # fmt: skip
+        self.latent_head = build_mlp(config.d_model, config.latent_hidden, config.latent_dim,
+                                     activation=config.activation, final_activation="tanh")  # fmt: skip
+        self.action_head = build_mlp(config.d_model + 3, config.head_hidden, config.num_joints,
+                                     activation=config.activation)  # fmt: skip
+        self._register_load_state_dict_pre_hook(_refuse_axis_conditioned_encoder)
 
-    def act(self, joint_pos_hist, joint_target_hist, depth_window, rot_axis):
-        """Tensor-level forward: returns ``(action [B,16], z [B,8])`` from full windows."""
+    def encode(self, joint_pos_hist, joint_target_hist, depth_window) -> torch.Tensor:
+        """Tensor-level encoder: the axis-free encoding [B, d_model] of full windows."""
         steps = self.config.history_steps
         seq = torch.cat(
             [last_steps(joint_pos_hist, steps), last_steps(joint_target_hist, steps), depth_window], -1
         )
-        out = self.head(self.encoder(seq, rot_axis))
-        return out[..., : self.config.num_joints], torch.tanh(out[..., self.config.num_joints :])
+        return self.encoder(seq)
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def latent(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Embeds the current depth frame, encodes the history and writes z (no ``"rot_axis"`` read)."""
         embedding = self.depth_encoder(tensordict.get(keys.DEPTH))
         past = read_window(tensordict, _DEPTH_WINDOW, embedding, self.config.history_steps)
         window = push_window(past, embedding)
-        action, z = self.act(
-            tensordict.get(keys.history_key(keys.JOINT_POS)),
-            tensordict.get(keys.history_key(keys.JOINT_TARGET)),
-            window,
-            tensordict.get(keys.ROT_AXIS),
+        encoding = self.encode(
+            tensordict.get(keys.history_key(keys.JOINT_POS)), tensordict.get(keys.history_key(keys.JOINT_TARGET)), window
         )
-        tensordict.set(keys.SKILL_ACTION, action)
-        tensordict.set(keys.SKILL_Z, z)
+        tensordict.set(keys.SKILL_ENCODING, encoding)
+        tensordict.set(keys.SKILL_Z, self.latent_head(encoding))
         tensordict.set(keys.DEPTH_EMBEDDING, embedding)
         tensordict.set(next_key(_DEPTH_WINDOW), window)
         return tensordict
+
+    def act(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Writes ``("skill", "action")`` from ``("skill", "encoding")`` (see :meth:`latent`) and ``"rot_axis"``."""
+        if keys.SKILL_ENCODING not in tensordict.keys(True):
+            raise KeyError("StudentSkill.act reads ('skill', 'encoding'): run student.latent(td) first, or call "
+                           "student(td) for both halves")  # fmt: skip
+        head_in = torch.cat([tensordict.get(keys.SKILL_ENCODING), tensordict.get(keys.ROT_AXIS)], dim=-1)
+        tensordict.set(keys.SKILL_ACTION, self.action_head(head_in))
+        return tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self.act(self.latent(tensordict))
 
     def make_tensordict_primer(self) -> TensorDictPrimer:
         """Env transform that creates the zeroed ``("history", "depth_embedding")`` window."""

@@ -8,6 +8,11 @@ Keys (batch ``[B]``; ``N`` = ``history_steps``, default 3):
 * out: ``("skill", "action")`` [B, 16] (deterministic action, unbounded; the env clamps),
   ``("skill", "z")`` [B, 8] (extrinsics latent in [-1, 1]).
 
+The skill comes in two halves, so that a planner can read z_t before it picks the axis:
+:meth:`TeacherSkill.latent` writes z from ``"priv_info"`` alone (the extrinsics MLP never sees
+the axis), and :meth:`TeacherSkill.act` writes the action from the proprioception,
+``"rot_axis"`` and that z. Calling the module runs both.
+
 Joint positions are expected scaled to [-1, 1] by the joint limits (the env stack does it); the
 actor and the critic then normalise their proprioception by running statistics, clipped to ±5
 (``RunningObsNorm``, learnt in the PPO update only), as HORA does. Use
@@ -21,8 +26,12 @@ Example:
     >>> td = TensorDict({("history", "joint_pos"): torch.zeros(2, 3, 16),
     ...     ("history", "joint_target"): torch.zeros(2, 3, 16), "rot_axis": torch.zeros(2, 3),
     ...     "priv_info": torch.zeros(2, cfg.priv_dim)}, [2])
-    >>> make_teacher_skill(cfg)(td)["skill", "z"].shape
+    >>> skill = make_teacher_skill(cfg)
+    >>> skill(td)["skill", "z"].shape
     torch.Size([2, 8])
+    >>> z = skill.latent(td.select("priv_info"))["skill", "z"]  # no axis needed
+    >>> torch.equal(z, td["skill", "z"])
+    True
 """
 
 from __future__ import annotations
@@ -30,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import ValueOperator
@@ -99,6 +109,9 @@ def _proprio(config: TeacherConfig, joint_pos_hist, joint_target_hist) -> torch.
 class TeacherSkillNet(nn.Module):
     """Tensor-level teacher network; ``forward`` returns ``(action [B,16], z [B,8])``.
 
+    :meth:`latent` and :meth:`act` are its two halves: z from the privileged info, then the
+    action from [proprioception, axis, z].
+
     Args:
         config: a :class:`TeacherConfig`.
     """
@@ -115,10 +128,18 @@ class TeacherSkillNet(nn.Module):
         )
         self.obs_norm = _proprio_norm(config)
 
-    def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
+    def latent(self, priv_info: torch.Tensor) -> torch.Tensor:
+        """z [B, latent_dim] in [-1, 1] from ``priv_info`` [B, priv_dim]."""
+        return self.extrinsics(priv_info)
+
+    def act(self, joint_pos_hist, joint_target_hist, rot_axis, z) -> torch.Tensor:
+        """The action [B, 16] from the joint histories, the axis [B, 3] and z [B, latent_dim]."""
         proprio = self.obs_norm(_proprio(self.config, joint_pos_hist, joint_target_hist))
-        z = self.extrinsics(priv_info)
-        return self.actor(torch.cat([proprio, rot_axis, z], dim=-1)), z
+        return self.actor(torch.cat([proprio, rot_axis, z], dim=-1))
+
+    def forward(self, joint_pos_hist, joint_target_hist, rot_axis, priv_info):
+        z = self.latent(priv_info)
+        return self.act(joint_pos_hist, joint_target_hist, rot_axis, z), z
 
 
 TEACHER_IN_KEYS = [
@@ -129,13 +150,45 @@ TEACHER_IN_KEYS = [
 ]
 
 
-def make_teacher_skill(config: TeacherConfig | None = None) -> TensorDictModule:
+class TeacherSkill(TensorDictModule):
+    """The deterministic teacher as a ``TensorDictModule`` over :class:`TeacherSkillNet` (keys in
+    the module docstring), with its two halves for the hierarchy.
+
+    * :meth:`latent`: ``"priv_info"`` → ``("skill", "z")`` (``latent_in_keys`` → ``latent_out_keys``).
+    * :meth:`act`: ``("history", "joint_pos" / "joint_target")``, ``"rot_axis"``,
+      ``("skill", "z")`` → ``("skill", "action")`` (``act_in_keys`` → ``act_out_keys``).
+
+    Its parameters are those of the wrapped net (``module.*``), as a plain ``TensorDictModule``'s.
+
+    Args:
+        config: a :class:`TeacherConfig`.
+    """
+
+    def __init__(self, config: TeacherConfig):
+        super().__init__(TeacherSkillNet(config), in_keys=list(TEACHER_IN_KEYS), out_keys=[keys.SKILL_ACTION, keys.SKILL_Z])
+        self.latent_in_keys, self.latent_out_keys = [keys.PRIV_INFO], [keys.SKILL_Z]
+        joints = [keys.history_key(keys.JOINT_POS), keys.history_key(keys.JOINT_TARGET)]
+        self.act_in_keys, self.act_out_keys = [*joints, keys.ROT_AXIS, keys.SKILL_Z], [keys.SKILL_ACTION]
+
+    def latent(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Writes ``("skill", "z")`` [B, 8] from ``"priv_info"``."""
+        tensordict.set(keys.SKILL_Z, self.module.latent(tensordict.get(keys.PRIV_INFO)))
+        return tensordict
+
+    def act(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Writes ``("skill", "action")`` [B, 16] from the joint histories, ``"rot_axis"`` and
+        ``("skill", "z")`` (written by :meth:`latent`)."""
+        if keys.SKILL_Z not in tensordict.keys(True):
+            raise KeyError("TeacherSkill.act reads ('skill', 'z'): run skill.latent(td) first, or call skill(td) "
+                           "for both halves")  # fmt: skip
+        pos, target, axis, z = (tensordict.get(k) for k in self.act_in_keys)
+        tensordict.set(keys.SKILL_ACTION, self.module.act(pos, target, axis, z))
+        return tensordict
+
+
+def make_teacher_skill(config: TeacherConfig | None = None) -> TeacherSkill:
     """Deterministic teacher skill module (see the module docstring for keys and shapes)."""
-    return TensorDictModule(
-        TeacherSkillNet(config or TeacherConfig()),
-        in_keys=list(TEACHER_IN_KEYS),
-        out_keys=[keys.SKILL_ACTION, keys.SKILL_Z],
-    )
+    return TeacherSkill(config or TeacherConfig())
 
 
 class _TeacherValueNet(nn.Module):

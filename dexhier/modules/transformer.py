@@ -6,8 +6,8 @@ Shared by the student skill and the state estimator. Written with plain ``nn.Lin
 
 Example:
     >>> import torch
-    >>> enc = SequenceEncoder(in_dim=64, max_steps=30, context_dim=3, d_model=32, num_heads=4)
-    >>> enc(torch.zeros(2, 30, 64), torch.zeros(2, 3)).shape
+    >>> enc = SequenceEncoder(in_dim=64, max_steps=30, d_model=32, num_heads=4)
+    >>> enc(torch.zeros(2, 30, 64)).shape
     torch.Size([2, 32])
 """
 
@@ -49,16 +49,16 @@ class _Block(nn.Module):
 
 
 class SequenceEncoder(nn.Module):
-    """Transformer over ``[B, T, in_dim]`` plus a per-sample context vector.
+    """Transformer over ``[B, T, in_dim]`` summarised by a learned token.
 
-    The context (e.g. the commanded axis) becomes a summary token prepended to the sequence;
-    the output is that token's final state, ``[B, d_model]``. Sequences shorter than
-    ``max_steps`` use the first positional embeddings.
+    The summary token is prepended to the sequence; the output is its final state,
+    ``[B, d_model]``. It reads the sequence alone, so the student's encoding (and its z) cannot
+    depend on the commanded axis. Sequences shorter than ``max_steps`` use the first positional
+    embeddings.
 
     Args:
         in_dim: per-step feature width.
         max_steps: longest sequence (size of the learned positional embedding).
-        context_dim: width of the context vector (0 for none: a learned token is used).
         d_model, num_heads, num_layers, ff_dim: transformer sizes (``d_model`` divisible by
             ``num_heads``).
     """
@@ -68,7 +68,6 @@ class SequenceEncoder(nn.Module):
         *,
         in_dim: int,
         max_steps: int,
-        context_dim: int = 0,
         d_model: int = 64,
         num_heads: int = 4,
         num_layers: int = 2,
@@ -81,17 +80,13 @@ class SequenceEncoder(nn.Module):
         self.position = nn.Parameter(torch.zeros(1, max_steps, d_model))
         nn.init.normal_(self.position, std=0.02)
         self.summary = nn.Parameter(torch.zeros(1, 1, d_model))
-        self.context = nn.Linear(context_dim, d_model) if context_dim > 0 else None
         self.blocks = nn.ModuleList(_Block(d_model, num_heads, ff_dim) for _ in range(num_layers))
         self.norm = nn.LayerNorm(d_model)
 
-    def forward(self, seq: torch.Tensor, context: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, seq: torch.Tensor) -> torch.Tensor:
         steps = seq.shape[1]
         tokens = self.embed(seq) + self.position[:, :steps]
-        summary = self.summary.expand(seq.shape[0], 1, -1)
-        if self.context is not None:
-            summary = summary + self.context(context).unsqueeze(1)
-        x = torch.cat([summary, tokens], dim=1)
+        x = torch.cat([self.summary.expand(seq.shape[0], 1, -1), tokens], dim=1)
         for i, block in enumerate(self.blocks):
             x = block(x, first_only=i == len(self.blocks) - 1)  # only the summary token is read
         return self.norm(x[:, 0])

@@ -7,7 +7,10 @@ labels every collected step. Loss on a flattened minibatch of steps:
     L = mean‖z_student − z_teacher‖² + action_coeff · mean‖a_student − a_teacher‖²
 
 The student re-runs on stored windows (its past depth embeddings are the collected, detached
-ones; see ``StudentSkill``), so gradients reach the CNN through the current frame.
+ones; see ``StudentSkill``), so gradients reach the CNN through the current frame. Both z's are
+axis-free (the teacher's from the privileged info, the student's from its history encoding), so
+the latent term asks the same z of every commanded axis; the axis reaches only the action head,
+which the action term trains.
 """
 
 from __future__ import annotations

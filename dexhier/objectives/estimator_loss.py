@@ -95,6 +95,9 @@ class EstimatorTrainConfig:
 class EstimatorLearner:
     """Learner of stage 2: one-step pose regression on the collected (detached) windows.
 
+    The estimator re-runs on each collected step's own inputs, the skill's z_t
+    (``("skill", "z")``, written by the hierarchy before the estimator ran) included.
+
     Args:
         estimator: the ``StateEstimator`` being trained.
         config: :class:`EstimatorTrainConfig`.

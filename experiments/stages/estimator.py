@@ -4,7 +4,9 @@ Config sections: ``env`` (reorient env), ``planner_checkpoint`` (a ``train_plann
 checkpoint: planner + skill; ``null`` + ``allow_untrained`` for smoke runs with the planner
 options of ``model.planner`` and skill options of ``skill``), ``model.estimator``
 (``EstimatorConfig``), ``train`` (``EstimatorTrainConfig``: lr, loss weights, divergence
-limits). Saved modules: ``estimator``, ``planner``, ``skill``.
+limits). Saved modules: ``estimator``, ``planner``, ``skill``. The estimator reads the skill's
+z_t in the rollout (the hierarchy runs the skill's latent half first) and again in training,
+from the collected ``("skill", "z")``.
 """
 
 from __future__ import annotations

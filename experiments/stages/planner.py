@@ -6,6 +6,11 @@ Config sections: ``env`` (reorient env), ``skill`` (``checkpoint``, ``kind`` and
 ``entropy_coeff`` is replaced by the planner's per-head weights; without a residual its
 ``bounds_coeff`` is 0, with a warning). Saved modules: ``planner``,
 ``critic``, ``skill``; ``extra`` holds the specs stage 2 and ``evaluate`` rebuild them from.
+
+The planner and its critic read the skill's z_t (``("skill", "z")``, written by the hierarchy
+in the rollout). GAE also runs the critic on ``"next"``, where it needs z_{t+1}: the
+observation of t+1 gives it, so :class:`PlannerLearner` runs the frozen skill's latent half on
+the batch's ``"next"`` observations before GAE.
 """
 
 from __future__ import annotations
@@ -14,11 +19,38 @@ import warnings
 
 import torch
 from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
 
+from dexhier.modules import HierarchicalPolicy, keys
 from dexhier.objectives import PPOConfig, PPOLearner, StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from stages.hierarchy import hierarchy_env, make_hierarchy, planner_critic, spec_options
 from stages.skills import load_skill
+
+
+class PlannerLearner(PPOLearner):
+    """``PPOLearner`` of the planner of ``policy``; with a critic that reads ``("skill", "z")`` it
+    first writes ``("next", "skill", "z")`` [N, T, 8], z_{t+1} of every next observation (one
+    frozen latent pass per time step, in the hierarchy's ``skill_dtype``).
+
+    Args:
+        policy: the hierarchy whose planner is trained (and whose skill gives z).
+        critic: the planner's critic. Other keyword arguments as ``PPOLearner``'s.
+    """
+
+    def __init__(self, policy: HierarchicalPolicy, critic: TensorDictModuleBase, **kwargs) -> None:
+        super().__init__(policy.planner, critic, **kwargs)
+        self.policy = policy
+        self.critic_reads_z = keys.SKILL_Z in critic.in_keys
+
+    @torch.no_grad()
+    def compute_advantage(self, batch: TensorDictBase) -> TensorDictBase:
+        if self.critic_reads_z:
+            nxt = batch.get("next")
+            z = [self.policy.skill_latent(nxt[:, t]).get(keys.SKILL_Z) for t in range(batch.shape[1])]
+            batch.set(("next", *keys.SKILL_Z), torch.stack(z, dim=1))
+        return super().compute_advantage(batch)
 
 
 def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
@@ -37,8 +69,8 @@ def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
                       f"{cfg.ppo.bounds_coeff} has nothing to bound and is set to 0", stacklevel=2)
         fixed["bounds_coeff"] = 0.0
     ppo = dataclass_from(PPOConfig, cfg.ppo, **fixed)
-    learner = PPOLearner(policy.planner, critic, config=ppo,
-                         frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon), device=device)  # fmt: skip
+    learner = PlannerLearner(policy, critic, config=ppo,
+                             frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon), device=device)  # fmt: skip
     return StageParts(env=env, policy=policy, learner=learner,
                       modules={"planner": policy.planner, "critic": critic, "skill": skill},
                       extra={"skill_spec": spec, "planner_spec": spec_options(cfg.model.planner),

@@ -17,7 +17,7 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.transforms import TensorDictPrimer
 
 from dexhier.modules import HeuristicPlanner, StateEstimator, keys
-from dexhier.modules.planner_inputs import HIST_STATE_QUAT, PREV_SKILL_Z
+from dexhier.modules.planner_inputs import HIST_STATE_QUAT
 
 # The flat actor's noisy pose history -> the estimator's history that replaces it.
 ESTIMATE_FOR_OBS = {
@@ -55,7 +55,7 @@ class PlannerStateHeuristic(TensorDictModuleBase):
 class EstimateFedActor(TensorDictModuleBase):
     """A flat actor that reads the estimator's pose histories instead of the noisy ones.
 
-    Per step: ``("prev_skill", "z")`` is set to zeros (a flat policy has no skill, so the
+    Per step: ``("skill", "z")`` is set to zeros (a flat policy has no skill, so the
     estimator gets no skill feedback — it was trained with it, so expect it to be worse than
     in the hierarchy; a warning says so at construction), the estimator writes its outputs and
     its ``("next", ...)`` state, and the actor runs on a view of the TensorDict in which
@@ -79,12 +79,12 @@ class EstimateFedActor(TensorDictModuleBase):
         warnings.warn("stage-2 baseline: the estimator gets zero skill feedback z (the baseline has no skill); "
                       "its estimates are worse than inside the hierarchy", stacklevel=2)
         self.estimator, self.actor, self.latent_dim = estimator, actor, latent_dim
-        self.in_keys = list(dict.fromkeys([*estimator.in_keys, *actor.in_keys]))
-        self.out_keys = list(dict.fromkeys([*estimator.out_keys, *actor.out_keys]))
+        self.in_keys = list(dict.fromkeys([*(k for k in estimator.in_keys if k != keys.SKILL_Z), *actor.in_keys]))
+        self.out_keys = list(dict.fromkeys([keys.SKILL_Z, *estimator.out_keys, *actor.out_keys]))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         ref = tensordict.get(keys.JOINT_POS)
-        tensordict.set(PREV_SKILL_Z, torch.zeros(*ref.shape[:-1], self.latent_dim, dtype=ref.dtype, device=ref.device))
+        tensordict.set(keys.SKILL_Z, torch.zeros(*ref.shape[:-1], self.latent_dim, dtype=ref.dtype, device=ref.device))
         self.estimator(tensordict)
         view = tensordict.select(*self.actor.in_keys, strict=False)
         for obs_key, est_key in ESTIMATE_FOR_OBS.items():
