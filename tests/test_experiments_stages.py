@@ -202,9 +202,10 @@ def test_planner_ablation_without_residual_trains():
 
 
 def test_planner_gae_reads_the_next_steps_z(tmp_path):
-    """The critic reads z_t at the root and, on "next", z_{t+1} from the next observation: where
-    an episode goes on, that is the z the rollout computed at t+1."""
-    cfg = _cfg("train_planner", tmp_path, "env.num_worlds=4")
+    """The critic reads z_t at the root and, on "next", the z of the next observation: the
+    rollout's z_{t+1} where the episode goes on, which is what the skill gives on that next
+    observation; the skill's own pass after the batch's last step; z_t where an episode ended."""
+    cfg = _cfg("train_planner", tmp_path, "env.num_worlds=4", "env.episode_length=5")
     parts = build_planner_stage(cfg, torch.device("cpu"))
     try:
         assert parts.learner.critic_reads_z and parts.policy.skill.latent_in_keys[-1] == ("history", "depth_embedding")
@@ -214,10 +215,15 @@ def test_planner_gae_reads_the_next_steps_z(tmp_path):
         assert ("next", "skill", "z") not in batch.keys(True)
         parts.learner.compute_advantage(batch)
         nxt_z, z = batch.get(("next", "skill", "z")), batch.get(("skill", "z"))
-        goes_on = ~batch.get(("next", "done")).squeeze(-1)[:, :-1]
-        assert goes_on.any()
-        torch.testing.assert_close(nxt_z[:, :-1][goes_on], z[:, 1:][goes_on])
-        assert not torch.allclose(nxt_z, z)  # z_{t+1}, not a copy of z_t
+        ended = batch.get(("next", "done")).squeeze(-1)[:, :-1]
+        assert ended.any() and (~ended).any()
+        torch.testing.assert_close(nxt_z[:, :-1][~ended], z[:, 1:][~ended])
+        torch.testing.assert_close(nxt_z[:, :-1][ended], z[:, :-1][ended])
+        nxt = batch.get("next")
+        for t in range(nxt.shape[1]):  # the rows that go on are what the skill gives on "next"
+            own = parts.policy.skill_latent(nxt[:, t]).get(("skill", "z"))
+            rows = ~ended[:, t] if t < nxt.shape[1] - 1 else slice(None)
+            torch.testing.assert_close(nxt_z[:, t][rows], own[rows])
     finally:
         parts.env.close()
 

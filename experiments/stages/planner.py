@@ -8,9 +8,9 @@ Config sections: ``env`` (reorient env), ``skill`` (``checkpoint``, ``kind`` and
 ``critic``, ``skill``; ``extra`` holds the specs stage 2 and ``evaluate`` rebuild them from.
 
 The planner and its critic read the skill's z_t (``("skill", "z")``, written by the hierarchy
-in the rollout). GAE also runs the critic on ``"next"``, where it needs z_{t+1}: the
-observation of t+1 gives it, so :class:`PlannerLearner` runs the frozen skill's latent half on
-the batch's ``"next"`` observations before GAE.
+in the rollout). GAE also runs the critic on ``"next"``, where it needs z_{t+1}: within an
+episode that is the z the rollout wrote at t+1, and after the batch's last step
+:class:`PlannerLearner` runs the frozen skill's latent half on the last next observation.
 """
 
 from __future__ import annotations
@@ -31,8 +31,13 @@ from stages.skills import load_skill
 
 class PlannerLearner(PPOLearner):
     """``PPOLearner`` of the planner of ``policy``; with a critic that reads ``("skill", "z")`` it
-    first writes ``("next", "skill", "z")`` [N, T, 8], z_{t+1} of every next observation (one
-    frozen latent pass per time step, in the hierarchy's ``skill_dtype``).
+    first writes ``("next", "skill", "z")`` [N, T, 8], the z of each next observation.
+
+    Where the episode goes on, the next observation is the root of step t+1, so its z is the
+    rollout's z_{t+1}. The batch's last step has no t+1: the frozen skill's latent half runs on
+    its next observation (one pass over N worlds, in the hierarchy's ``skill_dtype``). Where an
+    episode ended, the next observation was never encoded and z_t stands in for its z (only a
+    truncated episode bootstraps from it; a terminated one reads no next value).
 
     Args:
         policy: the hierarchy whose planner is trained (and whose skill gives z).
@@ -47,9 +52,11 @@ class PlannerLearner(PPOLearner):
     @torch.no_grad()
     def compute_advantage(self, batch: TensorDictBase) -> TensorDictBase:
         if self.critic_reads_z:
-            nxt = batch.get("next")
-            z = [self.policy.skill_latent(nxt[:, t]).get(keys.SKILL_Z) for t in range(batch.shape[1])]
-            batch.set(("next", *keys.SKILL_Z), torch.stack(z, dim=1))
+            z = batch.get(keys.SKILL_Z)  # [N, T, 8]
+            ended = batch.get(("next", "done"))[:, :-1]  # [N, T-1, 1]
+            following = torch.where(ended, z[:, :-1], z[:, 1:])
+            last = self.policy.skill_latent(batch.get("next")[:, -1]).get(keys.SKILL_Z)
+            batch.set(("next", *keys.SKILL_Z), torch.cat([following, last.unsqueeze(1)], dim=1))
         return super().compute_advantage(batch)
 
 
