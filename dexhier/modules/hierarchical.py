@@ -24,8 +24,9 @@ Per control step, on a TensorDict with batch ``[B]``:
 The skill's parameters have ``requires_grad=False`` and it stays in eval mode even when
 ``.train()`` is called on the hierarchy. Train the planner with
 ``ClipPPOLoss(policy.planner, make_planner_critic(cfg), entropy_coeff=cfg.entropy_coeffs())``;
-a critic that reads z on ``"next"`` needs z_{t+1} there, which :meth:`skill_latent` computes
-from the next observations (``stages.planner.PlannerLearner`` does it before GAE).
+a critic that reads z on ``"next"`` needs the next observation's z there: the rollout's z_{t+1}
+within the batch, and :meth:`skill_latent` on the next observation after its last step
+(``stages.planner.PlannerLearner`` fills it in before GAE).
 
 Example:
     >>> import torch
@@ -187,8 +188,8 @@ class HierarchicalPolicy(TensorDictModuleBase):
         """The frozen skill's latent half on ``tensordict`` [B] (which it leaves untouched).
 
         Returns a new TensorDict holding the skill's ``latent_out_keys``: ``("skill", "z")``
-        [B, 8] and what the action half reads. Also gives z_{t+1} from a batch's ``"next"``
-        observations, for a critic that reads z there.
+        [B, 8] and what the action half reads. On a batch's ``"next"`` observations it gives
+        their z, for a critic that reads z there.
         """
         inputs = tensordict.select(*self.skill.latent_in_keys, IS_INIT, strict=False)
         out = self._run_frozen(self.skill.latent, inputs, self.skill.latent_out_keys)
