@@ -8,6 +8,7 @@ buys speed by dropping grasps shows it in the same row. Writes
 ``benchmarks/results/physics_variants-<card>-<date>.json``.
 
     python benchmarks/physics_variants.py --device cuda --worlds 16384
+    python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects
     python benchmarks/physics_variants.py --device cpu --worlds 8 --quick --variants default box_box_convex
 """
 
@@ -41,6 +42,7 @@ VARIANTS: dict[str, dict] = {
     "no_self_collision": {"self_collision": False},
     "no_multiccd_no_self_collision": {"multiccd": False, "self_collision": False},
     "hull_32": {"hull_vertices": 32},  # coarser object hulls: cheaper GJK/EPA and face clipping
+    "hull_round_objects": {"round_primitives": False},  # cylinders and balls as hulls, not primitives
     "grouped_candidates": {"group_candidates": True},  # same contacts, type-sorted narrow phase
     "ungrouped_candidates": {"group_candidates": False},  # the narrow phase as MuJoCo Warp orders it
     "njmax_128": {"njmax": 128, "nconmax": 28},
@@ -55,9 +57,12 @@ def scene_for(overrides: dict) -> SceneConfig:
     return replace(SceneConfig(), hand=hand, **o)
 
 
-def hold_rate(scene: SceneConfig, *, sample: int, device: str, batch: int) -> float:
-    """Share of the first ``sample`` shipped grasps per variant that hold for 40 control steps."""
-    cache = GraspCache.load(DEFAULT_CACHE).first(sample)  # validation reads only the scene's variants
+def hold_rate(scene: SceneConfig, *, sample: int, device: str, batch: int, cache_path: str | Path = DEFAULT_CACHE
+              ) -> float:
+    """Share of the first ``sample`` grasps per variant of a cache (the shipped one by default)
+    that hold for 40 control steps. A cache holds the grasps that held under the physics it was
+    validated with, so that physics' row reads high: compare switches on caches of both."""
+    cache = GraspCache.load(cache_path).first(sample)  # validation reads only the scene's variants
     env = InHandConfig()
     kept = validate_grasps(cache, scene, hold_steps=40, drop_height=env.drop_height, batch=batch, device=device,
                            progress=False)
@@ -72,6 +77,8 @@ def main() -> None:
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--hold-sample", type=int, default=None,
                    help="grasps per object variant in the hold check (default 400 on CUDA, 4 on the CPU)")
+    p.add_argument("--hold-cache", default=str(DEFAULT_CACHE),
+                   help="grasp cache of the hold check (default: the shipped one)")
     p.add_argument("--quick", action="store_true", help="few iterations (sanity run)")
     p.add_argument("--tag", default="")
     p.add_argument("--out", default=str(Path(__file__).parent / "results"))
@@ -114,14 +121,16 @@ def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sam
         "multiccd": scene.multiccd,
         "self_collision": scene.hand.self_collision,
         "hull_vertices": scene.hull_vertices,
+        "round_primitives": scene.round_primitives,
         "group_candidates": env.sim.group_candidates,
         "env_control_steps_per_s": args.worlds / t_env,
         "raw_control_steps_per_s": args.worlds / t_raw,
         "contacts_per_world": contacts,
         # the hold check runs at the default contact sizes: not a measure of ENV_KEYS variants
         "hold_rate": None if sizes else hold_rate(scene, sample=sample, device=args.device,
-                                                  batch=min(args.worlds, 8192)),
+                                                  batch=min(args.worlds, 8192), cache_path=args.hold_cache),
         "hold_sample_per_variant": sample,
+        "hold_cache": str(args.hold_cache),
         "sim_faults": int(env.fault_count.item()),
         # faulted worlds summed over the raw timing's steps (random finger motion, no rewind)
         "raw_fault_world_steps": int(raw_faults.item()),

@@ -94,9 +94,11 @@ def test_validate_cli_samples_and_takes_the_physics_switches(tmp_path, capsys):
     out = tmp_path / "checked.npz"
     main(["--validate", str(DEFAULT_CACHE), "--objects", "tennis_ball", "--sample", "2", "--hold-steps", "3",
           "--device", "cpu", "--num-worlds", "8", "--no-multiccd", "--no-self-collision", "--hull-vertices", "32",
-          "--out", str(out)])
+          "--no-round-primitives", "--out", str(out)])
     checked = GraspCache.load(out)
     v = checked.settings["validated"]
     assert v["of"] == 6 and v["multiccd"] is False and v["self_collision"] is False  # 2 grasps x 3 scales
-    assert v["hull_vertices"] == 32
+    assert v["hull_vertices"] == 32 and v["round_primitives"] is False and v["objects"] == ["tennis_ball"]
     assert "kept" in capsys.readouterr().out
+    # the shipped cache's own check is kept as the last of the earlier ones
+    assert checked.settings["validated_before"][-1] == GraspCache.load(DEFAULT_CACHE).settings["validated"]

@@ -43,3 +43,9 @@ def test_rows_measured_before_a_failure_are_on_disk(monkeypatch, tmp_path):
     (path,) = tmp_path.glob("physics_variants-cpu-*-test.json")
     rows = json.loads(path.read_text())["rows"]
     assert [r["variant"] for r in rows] == ["default", "grouped_candidates"]
+
+
+def test_the_hull_variant_turns_the_round_primitives_off():
+    assert physics_variants.scene_for(physics_variants.VARIANTS["default"]).round_primitives
+    hulls = physics_variants.scene_for(physics_variants.VARIANTS["hull_round_objects"])
+    assert hulls.round_primitives is False and hulls.objects == physics_variants.SceneConfig().objects

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import mujoco
 import numpy as np
 import pytest
@@ -149,17 +151,18 @@ def test_fingertip_contacts_from_the_contact_list(scene, sim):
     qpos = _cached_grasp_qpos(sim, N)
     sim.reset_worlds(torch.ones(N, dtype=torch.bool), qpos, qpos[:, :16])
     sim.physics_step()
-    touching = sim.geom_contacts(torch.as_tensor(scene.fingertip_geoms), scene.object_geom, max_dist=1e-3)
+    touching = sim.geom_contacts(torch.as_tensor(scene.fingertip_geoms), scene.object_geoms, max_dist=1e-3)
     assert touching.shape == (N, 4)
     assert (touching.sum(-1) >= 1).float().mean() >= 0.5  # cached grasps touch the object
 
 
 def test_per_world_variant_frames_reach_the_physics():
-    """Each world's object geom sits at its own variant's frame (here a 90° axis permutation)."""
-    scene = build_scene(SceneConfig(objects=("cylinder_tall", "cylinder_short")))
+    """Each world's object geom sits at its own variant's frame (here a 90° axis permutation
+    of the hulls' inertial frames)."""
+    scene = build_scene(SceneConfig(objects=("cylinder_tall", "cylinder_short"), round_primitives=False))
     sim = BatchedSim(scene, SimConfig(num_worlds=scene.num_variants))
     sim.kinematics()
-    g = scene.object_geom
+    (g,) = scene.object_geoms
     for w in range(scene.num_variants):
         mjm = scene.use_variant(int(sim.variant_ids[w]))
         d = mujoco.MjData(mjm)
@@ -168,6 +171,36 @@ def test_per_world_variant_frames_reach_the_physics():
         np.testing.assert_allclose(sim.data.geom_xmat[w, g].numpy().reshape(-1), d.geom_xmat[g], atol=1e-5)
     quats = scene.variant_rows["geom_quat"]
     assert not np.allclose(quats[0], quats[-1])  # the two shapes really have different frames
+
+
+def test_cylinder_and_ball_worlds_hold_a_grasp_on_their_live_geom(scene, sim):
+    """The module scene's cylinder and ball worlds hold a cached grasp for 10 control steps with
+    fingertips on the object, and every object contact on the way is with the world's live
+    geom (its variant's primitive at its scaled size): the parked geom never reaches the hand."""
+    assert scene.object_kinds == ("cylinder", "sphere")
+    ids = sim.variant_ids.numpy()
+    live = scene.variant_geoms[ids]
+    for w, v in enumerate(ids):
+        var = scene.variants[v]
+        size = scene.assets[var.object_name].scaled_primitive_size(var.scale)
+        np.testing.assert_allclose(sim.model.geom_size[w, live[w]].numpy(), size, rtol=1e-6)
+    qpos = _cached_grasp_qpos(sim, N)
+    sim.reset_worlds(torch.ones(N, dtype=torch.bool), qpos, qpos[:, :16])
+    seen = np.zeros(N, dtype=np.int64)
+    for _ in range(10):
+        sim.physics_step()
+        k = int(sim.data.nacon[0])
+        geom, world = sim.contacts.geom[:k].numpy(), sim.contacts.worldid[:k].numpy()
+        on_object = np.isin(geom, scene.object_geoms)
+        obj = np.where(on_object[:, 0], geom[:, 0], geom[:, 1])[on_object.any(axis=1)]
+        assert (obj == live[world[on_object.any(axis=1)]]).all()
+        seen += np.bincount(world[on_object.any(axis=1)], minlength=N)
+    assert (seen > 0).all()
+    pos, _ = sim.object_pose()
+    assert (pos[:, 2] > 0.52).all() and (pos[:, 2] > qpos[:, scene.object_qpos + 2] - 0.04).all()
+    assert not sim.faults().any()
+    touching = sim.geom_contacts(torch.as_tensor(scene.fingertip_geoms), scene.object_geoms, max_dist=1e-3)
+    assert touching.any(-1).all(), touching
 
 
 @pytest.mark.parametrize("primitive", [True, False])
@@ -212,7 +245,7 @@ def _contacts_at(sim, qpos: torch.Tensor) -> tuple[np.ndarray, np.ndarray, np.nd
 
 def _object_contacts_per_world(sim, qpos: torch.Tensor) -> np.ndarray:
     geom, world, _ = _contacts_at(sim, qpos)
-    on_object = (geom == sim.scene.object_geom).any(axis=1)
+    on_object = np.isin(geom, sim.scene.object_geoms).any(axis=1)
     return np.bincount(world[on_object], minlength=qpos.shape[0])
 
 
@@ -220,7 +253,7 @@ def test_every_variant_mesh_gets_multi_point_contacts():
     """MuJoCo builds a mesh's hull graph and face polygons only for meshes it must (collision
     or hull inertia); without them MuJoCo Warp finds no faces for multi-point contacts in
     the worlds whose variant is not the one compiled into the geom."""
-    cfg = SceneConfig(objects=("cylinder_square", "apple"))
+    cfg = SceneConfig(objects=("cylinder_square", "apple"), round_primitives=False)
     scene = build_scene(cfg)
     m = scene.mjm
     for v in scene.variants:
@@ -229,26 +262,49 @@ def test_every_variant_mesh_gets_multi_point_contacts():
     ids = np.repeat(np.arange(1, scene.num_variants), 2)  # every variant but the compiled one
     counts = {}
     for multi in (True, False):
-        s = build_scene(SceneConfig(objects=cfg.objects, multiccd=multi))
+        s = build_scene(SceneConfig(objects=cfg.objects, multiccd=multi, round_primitives=False))
         sim = BatchedSim(s, SimConfig(num_worlds=len(ids)), variant_ids=ids)
         counts[multi] = _object_contacts_per_world(sim, _cached_grasp_qpos(sim, 2))
     assert counts[True].sum() > 1.3 * counts[False].sum(), counts
 
 
-def test_object_contacts_match_classic_mujoco_in_every_variant():
-    """Per world, MuJoCo Warp finds as many object contacts as classic MuJoCo on the same
-    variant and grasp (multi-point contacts included), whichever variant the world has."""
-    scene = build_scene(SceneConfig(objects=("cylinder_square", "apple", "tennis_ball")))
+def _object_pairs(geom: np.ndarray, world: np.ndarray, scene) -> Counter:
+    """Contact points per (world, hand geom, object geom) among the contacts ``geom`` ``[K, 2]``."""
+    out = Counter()
+    for (a, b), w in zip(geom.tolist(), world.tolist(), strict=True):
+        if b in scene.object_geoms:
+            a, b = b, a
+        if a in scene.object_geoms:
+            out[w, b, a] += 1
+    return out
+
+
+@pytest.mark.parametrize("round_primitives", [True, False])
+def test_object_contacts_match_classic_mujoco_in_every_variant(round_primitives):
+    """Per world, MuJoCo Warp's object contacts are classic MuJoCo's on the same variant and
+    grasp, whichever variant the world has: the same hand geoms touch the same (live) object
+    geom, with as many points per pair up to one (multi-point contacts; the two place a
+    cylinder's rim points a little differently) and, for hulls, per world up to one."""
+    scene = build_scene(SceneConfig(objects=("cylinder_square", "apple", "tennis_ball"),
+                                    round_primitives=round_primitives))
     ids = np.repeat(np.arange(scene.num_variants), 2)
     sim = BatchedSim(scene, SimConfig(num_worlds=len(ids)), variant_ids=ids)
     qpos = _cached_grasp_qpos(sim, 2)
-    got = _object_contacts_per_world(sim, qpos)
-    ref = []
+    geom, world, _ = _contacts_at(sim, qpos)
+    got, ref = _object_pairs(geom, world, scene), Counter()
     for w, v in enumerate(ids):
         mjm = scene.use_variant(int(v))
         mjd = mujoco.MjData(mjm)
         mjd.qpos[:] = qpos[w].double().numpy()
         mujoco.mj_forward(mjm, mjd)
-        ref.append(sum(scene.object_geom in (c.geom1, c.geom2) for c in mjd.contact[:mjd.ncon]))
-    assert np.abs(got - np.array(ref)).max() <= 1, (got, ref)
-    assert np.mean(ref) > 6  # grasps with multi-point contacts, not single points
+        c = mjd.contact[:mjd.ncon]
+        ref.update(_object_pairs(np.stack([c.geom1, c.geom2], axis=1), np.full(mjd.ncon, w), scene))
+    assert set(got) == set(ref)
+    assert all(abs(got[k] - ref[k]) <= 1 for k in ref), {k: (got[k], ref[k]) for k in ref if got[k] != ref[k]}
+    assert {g for _, _, g in ref} == set(scene.variant_geoms[ids].tolist())  # only live geoms touch
+    assert all(g == scene.variant_geoms[ids[w]] for w, _, g in ref)
+    per_world = [np.bincount([w for (w, _, _), n in counts.items() for _ in range(n)], minlength=len(ids))
+                 for counts in (got, ref)]
+    if not round_primitives:
+        assert np.abs(per_world[0] - per_world[1]).max() <= 1, per_world
+    assert np.mean(per_world[1]) > 6  # grasps with multi-point contacts, not single points

@@ -99,7 +99,8 @@ def _one_round(sim: BatchedSim, gen: GraspGenConfig, rng: torch.Generator, settl
     pos, quat = sim.object_pose()
     sim_tips = sim.data.site_xpos[:, torch.as_tensor(s.fingertip_sites, device=dev)]
     near = ((sim_tips - pos[:, None]).norm(dim=-1) < gen.max_tip_distance).all(-1)
-    touching = sim.geom_contacts(torch.as_tensor(s.fingertip_geoms, device=dev), s.object_geom, max_dist=1e-3)
+    tips, obj = (torch.as_tensor(g, device=dev) for g in (s.fingertip_geoms, s.object_geoms))
+    touching = sim.geom_contacts(tips, obj, max_dist=1e-3)  # with whichever object geom is live
     kept = near & (touching.sum(-1) >= gen.min_tip_contacts) & (pos[:, 2] > gen.drop_height) & ~faulted
     state = torch.cat([sim.data.qpos[:, :16], pos, quat], dim=-1)
     return kept, state
@@ -157,6 +158,10 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
     physics reported no fault. Use it after a change to the hand or the objects. The depth and
     radius checks are stricter than an episode's termination (height only): a grasp whose object
     sinks onto the palm or slides to the hand's edge within 2 s is a poor start.
+
+    The result holds the variants of ``scene_cfg`` only. Its settings record this check under
+    ``validated`` (with the physics switches it ran under) and append the cache's earlier
+    checks to ``validated_before``.
     """
     scene = build_scene(scene_cfg)
     pairs = [(v, i) for v, var in enumerate(scene.variants) for i in range(len(cache.grasps[var.mesh_name]))]
@@ -185,12 +190,21 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
     bar.close()
     grasps = {k: np.stack(v) if v else np.zeros((0, 23), np.float32) for k, v in kept.items()}
     total, n_kept = len(pairs), sum(len(v) for v in grasps.values())
-    settings = {**cache.settings, "validated": {"hold_steps": hold_steps, "drop_depth": drop_depth,
-                                                "kept": n_kept, "of": total, "device": device,
+    earlier = cache.settings.get("validated_before", [])
+    earlier = [earlier] if isinstance(earlier, dict) else list(earlier)  # one earlier check: a dict
+    if "validated" in cache.settings:
+        earlier.append(cache.settings["validated"])
+    settings = {**cache.settings, "validated": {"hold_steps": hold_steps, "drop_height": drop_height,
+                                                "drop_depth": drop_depth, "drop_radius": drop_radius,
+                                                "kept": n_kept, "of": total, "device": device, "batch": batch,
+                                                "objects": list(scene_cfg.objects),
                                                 "multiccd": scene_cfg.multiccd,
                                                 "box_box_primitive": scene_cfg.box_box_primitive,
                                                 "self_collision": scene_cfg.hand.self_collision,
-                                                "hull_vertices": scene_cfg.hull_vertices}}
+                                                "hull_vertices": scene_cfg.hull_vertices,
+                                                "round_primitives": scene_cfg.round_primitives}}
+    if earlier:
+        settings["validated_before"] = earlier
     return GraspCache(grasps, {k: cache.scales[k] for k in grasps}, settings)
 
 
@@ -211,10 +225,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--no-self-collision", action="store_true", help="physics with HandConfig(self_collision=False)")
     p.add_argument("--hull-vertices", type=int, default=SceneConfig.hull_vertices,
                    help="object collision-hull budget, SceneConfig(hull_vertices=...)")
+    p.add_argument("--no-round-primitives", action="store_true",
+                   help="physics with SceneConfig(round_primitives=False): cylinders and balls collide as hulls")
     args = p.parse_args(argv)
     scene_cfg = SceneConfig(objects=tuple(args.objects), multiccd=not args.no_multiccd,
                             hand=HandConfig(self_collision=not args.no_self_collision),
-                            hull_vertices=args.hull_vertices)
+                            hull_vertices=args.hull_vertices, round_primitives=not args.no_round_primitives)
     if args.validate:
         env_defaults = InHandConfig()  # the env's own drop height
         cache = GraspCache.load(args.validate)

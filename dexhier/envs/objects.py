@@ -7,6 +7,13 @@ watertight by construction; the hull stands in for the few concave details (the 
 the piggy bank's legs, the holes of the ball), which is what the collision shape of a single
 convex geom can give.
 
+The cylinders and the two plain balls are also exactly a MuJoCo primitive
+(``ObjectAsset.primitive``), and the scene collides them as cylinder and sphere geoms
+(``SceneConfig.round_primitives``): a 64-vertex hull lies up to ~2.3 mm inside a ball's surface
+and ~0.2 mm inside a cylinder's (its 28-sided prism), where the primitive is the true shape,
+and MuJoCo Warp collides a primitive with cheaper routines than GJK/EPA on a hull (analytic for
+a sphere). Their meshes stay the render shape.
+
 Training set: cylinders of several aspect ratios, tennis ball, apple, piggy bank. Held-out set
 (the paper's real-world objects as rigid or soft stand-ins): soft cube, tiny cube, lemon, ball
 with holes, squishy ball, tennis ball.
@@ -16,6 +23,8 @@ Example:
     >>> ball = make_object("tennis_ball")
     >>> ball.mesh.is_watertight, len(ball.hull_vertices) <= 64
     (True, True)
+    >>> ball.primitive, round(ball.primitive_size[0], 6)  # MuJoCo sphere radius (m)
+    ('sphere', 0.033)
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ import numpy as np
 import trimesh
 
 MAX_HULL_VERTICES = 64
+PRIMITIVE_KINDS = ("cylinder", "sphere")  # MuJoCo primitives an object can be exactly
 DEFAULT_SOLREF = (0.02, 1.0)
 SOFT_SOLREF = (0.06, 1.0)  # a longer contact time constant reads as a squishy surface
 
@@ -42,6 +52,10 @@ class ObjectAsset:
         nominal_size: the shape's largest extent at scale 1 (m).
         scales: the scale factors worlds draw from (HORA's list of sizes).
         soft: whether contacts use the soft ``solref``.
+        primitive: the MuJoCo primitive the shape is exactly (one of ``PRIMITIVE_KINDS``: a
+            cylinder about the mesh's z axis or a sphere, both centred at its origin), or None.
+        primitive_size: that primitive's MuJoCo ``geom_size`` at scale 1 (cylinder: radius,
+            half-height; sphere: radius), the circle or sphere the mesh's vertices lie on.
     """
 
     name: str
@@ -50,6 +64,8 @@ class ObjectAsset:
     nominal_size: float
     scales: tuple[float, ...]
     soft: bool = False
+    primitive: str | None = None
+    primitive_size: tuple[float, float, float] | None = None
 
     @property
     def solref(self) -> tuple[float, float]:
@@ -62,6 +78,14 @@ class ObjectAsset:
         mesh = self.mesh.copy()
         mesh.apply_scale(scale)
         return mesh, self.hull_vertices * scale
+
+    def scaled_primitive_size(self, scale: float) -> tuple[float, float, float]:
+        """The primitive's MuJoCo ``geom_size`` at ``scale`` × nominal size."""
+        if self.primitive is None:
+            raise ValueError(f"object {self.name!r} is no MuJoCo primitive; it collides as its hull")
+        if not scale > 0:
+            raise ValueError(f"scale must be > 0, got {scale}")
+        return tuple(float(r * scale) for r in self.primitive_size)
 
 
 def validate_mesh(mesh: trimesh.Trimesh, name: str) -> None:
@@ -170,28 +194,39 @@ def _cube() -> trimesh.Trimesh:
     return trimesh.creation.box(extents=(1.0, 1.0, 1.0))
 
 
+def _primitive_size(kind: str, mesh: trimesh.Trimesh) -> tuple[float, float, float]:
+    """MuJoCo ``geom_size`` of the ``kind`` primitive whose surface the mesh's vertices lie on."""
+    v = np.asarray(mesh.vertices)
+    if kind == "cylinder":
+        return float(np.linalg.norm(v[:, :2], axis=1).max()), float(np.abs(v[:, 2]).max()), 0.0
+    if kind == "sphere":
+        return float(np.linalg.norm(v, axis=1).max()), 0.0, 0.0
+    raise ValueError(f"unknown primitive {kind!r}; choose one of {PRIMITIVE_KINDS}")
+
+
 @dataclass(frozen=True)
 class _Recipe:
     build: Callable[[], trimesh.Trimesh]
     nominal_size: float
     scales: tuple[float, ...] = (0.9, 1.0, 1.1)
     soft: bool = False
+    primitive: str | None = None
     kwargs: dict = field(default_factory=dict)
 
 
 # Nominal sizes (largest extent, m) follow HORA's objects: 5-8 cm, graspable by the Allegro.
 _RECIPES: dict[str, _Recipe] = {
-    "cylinder_short": _Recipe(lambda: _cylinder(0.6), 0.075),
-    "cylinder_square": _Recipe(lambda: _cylinder(1.0), 0.07),
-    "cylinder_tall": _Recipe(lambda: _cylinder(1.4), 0.08),
-    "tennis_ball": _Recipe(_sphere, 0.066),
+    "cylinder_short": _Recipe(lambda: _cylinder(0.6), 0.075, primitive="cylinder"),
+    "cylinder_square": _Recipe(lambda: _cylinder(1.0), 0.07, primitive="cylinder"),
+    "cylinder_tall": _Recipe(lambda: _cylinder(1.4), 0.08, primitive="cylinder"),
+    "tennis_ball": _Recipe(_sphere, 0.066, primitive="sphere"),
     "apple": _Recipe(_apple, 0.075),
     "piggy_bank": _Recipe(_piggy_bank, 0.085),
     "soft_cube": _Recipe(_cube, 0.06, soft=True),
     "tiny_cube": _Recipe(_cube, 0.035, scales=(1.0,)),
     "lemon": _Recipe(_lemon, 0.075),
     "ball_with_holes": _Recipe(_ball_with_holes, 0.07),
-    "squishy_ball": _Recipe(_sphere, 0.065, soft=True),
+    "squishy_ball": _Recipe(_sphere, 0.065, soft=True, primitive="sphere"),
 }
 TRAIN_OBJECTS = ("cylinder_short", "cylinder_square", "cylinder_tall", "tennis_ball", "apple", "piggy_bank")
 HELDOUT_OBJECTS = ("soft_cube", "tiny_cube", "lemon", "ball_with_holes", "squishy_ball", "tennis_ball")
@@ -216,4 +251,6 @@ def make_object(name: str, *, max_hull_vertices: int = MAX_HULL_VERTICES) -> Obj
         nominal_size=recipe.nominal_size,
         scales=recipe.scales,
         soft=recipe.soft,
+        primitive=recipe.primitive,
+        primitive_size=None if recipe.primitive is None else _primitive_size(recipe.primitive, mesh),
     )

@@ -2,10 +2,16 @@
 
 MuJoCo Warp keeps one model topology for all worlds but reads ``geom_dataid`` and the geom
 bounds, placement and body inertial fields per world. So the model has a single free object
-body with a single mesh geom, and one mesh asset per (object, scale) *variant*; each world's
-variant is chosen by writing that variant's row of ``VARIANT_FIELDS`` into the batched model
-fields. The rows are read off one compiled model per variant, so MuJoCo itself computes each
-mesh's inertia, bounds and frame (no re-derivation here).
+body, and each world's (object, scale) *variant* is chosen by writing that variant's rows of
+``VARIANT_FIELDS`` into the batched model fields. A variant collides as one of
+``OBJECT_GEOM_KINDS``: its convex hull (one mesh asset per such variant) or, with
+``SceneConfig.round_primitives``, the cylinder or sphere it is. Geom types are the same in every
+world (MuJoCo Warp specialises its narrow phase per pair type when the model is put), so the
+object body carries one geom per kind among the loaded variants; in each world the geom of its
+variant's kind is live and the others sit ``PARK_OFFSET`` away in the object's frame, where the
+broad phase drops every pair with them (their bounds stay real, so no filter mistakes them for
+planes). The rows are read off one compiled model per variant in which only the live geom has
+mass, so MuJoCo itself computes each shape's inertia, bounds and frame (no re-derivation here).
 
 Example:
     >>> from dexhier.envs.scene import SceneConfig, build_scene
@@ -27,14 +33,21 @@ from dexhier.envs.allegro import HandConfig, add_allegro_hand, fingertip_site_na
 from dexhier.envs.objects import (
     ALL_OBJECTS,
     MAX_HULL_VERTICES,
+    PRIMITIVE_KINDS,
     TRAIN_OBJECTS,
     ObjectAsset,
     make_object,
 )
 
 OBJECT_BODY = "object"
-OBJECT_GEOM = "object"
-# Model fields that differ between variants: (field, index kind) with kind "geom" or "body".
+OBJECT_MASS = 0.1  # kg; domain randomization redraws it per world
+OBJECT_GEOM_KINDS = ("mesh", *PRIMITIVE_KINDS)  # the object's geoms, in this order, named object_<kind>
+# Where a world's unused object geoms sit, in the object's frame (m): far out of the hand's
+# reach, even from an object that has been falling for seconds (a dropped grasp in the 2 s hold
+# check falls ~20 m).
+PARK_OFFSET = (0.0, 0.0, 1000.0)
+# Model fields that differ between variants: (field, index kind) with kind "geom" (rows for
+# every object geom) or "body" (the object body).
 VARIANT_FIELDS = (
     ("geom_dataid", "geom"), ("geom_size", "geom"), ("geom_aabb", "geom"), ("geom_rbound", "geom"),
     ("geom_pos", "geom"), ("geom_quat", "geom"), ("geom_solref", "geom"),
@@ -62,9 +75,13 @@ class SceneConfig:
         ccd_tolerance: convergence tolerance (m) of that search; None keeps MuJoCo's 1e-6.
         multiccd: several contact points per flat convex contact (MuJoCo's multi-CCD, on by
             default); off gives one point per geom pair, a cheaper narrow phase.
-        hull_vertices: the most vertices of each object's convex collision hull (4..64). Fewer
-            make MuJoCo Warp's hand-object GJK/EPA and face clipping cheaper and the
-            collision shape coarser; the shipped grasps were made with 64.
+        hull_vertices: the most vertices of each object's convex collision hull (4..64), for the
+            objects that collide as hulls. Fewer make MuJoCo Warp's hand-object GJK/EPA and
+            face clipping cheaper and the collision shape coarser; the shipped grasps were
+            made with 64.
+        round_primitives: collide the cylinders and balls as MuJoCo cylinder and sphere geoms,
+            their true shapes (``dexhier.envs.objects``; on by default); off, every object
+            collides as its convex hull with a single mesh geom.
         box_box_primitive: MuJoCo Warp only: collide box pairs (finger links with each other
             and the palm) with its analytic box-box routine (on by default here) instead of
             GJK/EPA, MuJoCo Warp's own default. Same contacts, ~9 % more env steps/s at
@@ -93,6 +110,7 @@ class SceneConfig:
     ccd_tolerance: float | None = None
     multiccd: bool = True
     hull_vertices: int = MAX_HULL_VERTICES
+    round_primitives: bool = True
     box_box_primitive: bool = True
     group_candidates: bool | None = None
 
@@ -127,12 +145,21 @@ class SceneConfig:
 
 @dataclass(frozen=True)
 class Variant:
-    """One (object, scale) pair and the mesh asset that realises it."""
+    """One (object, scale) pair and how it collides.
+
+    Args:
+        object_name / scale: the object and its scale factor.
+        mesh_name: the variant's name (``<object>_s<k>``): its grasp-cache key and, when it
+            collides as a mesh, its mesh asset's name.
+        soft: whether contacts use the soft ``solref``.
+        kind: its collision geom's kind, one of ``OBJECT_GEOM_KINDS``.
+    """
 
     object_name: str
     scale: float
     mesh_name: str
     soft: bool
+    kind: str
 
 
 @dataclass
@@ -140,12 +167,19 @@ class Scene:
     """A compiled scene and the per-variant model rows.
 
     Attributes:
-        mjm: the compiled MuJoCo model (variant 0 in the object geom).
+        mjm: the compiled MuJoCo model, set to variant 0 (``use_variant``).
         variants: the variants, in id order.
-        assets: the object assets by name (render meshes, hulls).
-        variant_rows: field name -> ``[num_variants, ...]`` array of that field's rows for the
-            object geom / body.
-        object_body / object_geom / object_qpos / object_dof: indices in ``mjm``.
+        assets: the object assets by name (render meshes, hulls, primitives).
+        variant_rows: field name -> that field's rows per variant: ``[num_variants,
+            len(object_geoms), ...]`` for the object geoms (the live geom's real row, the
+            others parked), ``[num_variants, ...]`` for the object body.
+        object_geoms: geom ids of the object body, one per kind of ``object_kinds``.
+        object_kinds: the collision kinds among the variants, in ``OBJECT_GEOM_KINDS`` order.
+        variant_geoms: ``[num_variants]`` the geom id each variant collides with.
+        object_geom: the first of ``object_geoms`` (the only one when every variant is a
+            mesh); for what all object geoms share, such as the nominal friction. Whatever
+            depends on the variant (contacts, ray hits) must take ``object_geoms``.
+        object_body / object_qpos / object_dof: indices in ``mjm``.
         hand_geoms: geom ids of the hand.
         fingertip_sites / fingertip_geoms: ids of the fingertip sites and capsules (index,
             middle, ring, thumb).
@@ -156,6 +190,9 @@ class Scene:
     variants: tuple[Variant, ...]
     assets: dict[str, ObjectAsset]
     variant_rows: dict[str, np.ndarray]
+    object_geoms: np.ndarray
+    object_kinds: tuple[str, ...]
+    variant_geoms: np.ndarray
     object_body: int
     object_geom: int
     object_qpos: int
@@ -174,30 +211,42 @@ class Scene:
     def use_variant(self, v: int, mjm: mujoco.MjModel | None = None) -> mujoco.MjModel:
         """Writes variant ``v`` into a classic model (``self.mjm`` by default) and returns it.
 
-        For classic MuJoCo tools (``mj_step`` parity checks, ``mj_ray`` references): besides the
-        variant rows it widens the object body's bounding volume to the largest variant,
-        because ``mj_ray`` culls against it and it was sized for variant 0 at compile time,
-        and it clears the object's "same frame" shortcuts: the compiler set them for variant
-        0's mesh frame, and classic MuJoCo would then ignore another variant's geom and
-        inertial frames (MuJoCo Warp has no such shortcut and always uses the rows).
+        For classic MuJoCo tools (``mj_step`` parity checks, ``mj_ray`` references): the rows
+        of every object geom (the live one placed, the others parked, as in MuJoCo Warp) and
+        of the body. It also widens the object body's bounding volume to the largest live
+        geom of any variant, because ``mj_ray`` culls against it and it was sized for variant
+        0 at compile time, and it clears the object's "same frame" shortcuts: the compiler set
+        them for variant 0's frames, and classic MuJoCo would then ignore another variant's
+        geom and inertial frames (MuJoCo Warp has no such shortcut and always uses the rows).
         """
         mjm = mjm or self.mjm
         if not 0 <= v < self.num_variants:
             raise IndexError(f"variant {v} out of range [0, {self.num_variants})")
         for name, kind in VARIANT_FIELDS:
-            idx = self.object_geom if kind == "geom" else self.object_body
+            idx = self.object_geoms if kind == "geom" else self.object_body
             getattr(mjm, name)[idx] = self.variant_rows[name][v]
-        mjm.geom_sameframe[self.object_geom] = 0
+        mjm.geom_sameframe[self.object_geoms] = 0
         mjm.body_sameframe[self.object_body] = 0
         adr = mjm.body_bvhadr[self.object_body]
-        rows = self.variant_rows
-        reach = float((np.linalg.norm(rows["geom_pos"], axis=1) + np.linalg.norm(rows["body_ipos"], axis=1)
-                       + rows["geom_rbound"].reshape(-1)).max())
+        rows, live = self.variant_rows, self._live_columns()
+        every = np.arange(self.num_variants)
+        reach = float((np.linalg.norm(rows["geom_pos"][every, live], axis=1)
+                       + np.linalg.norm(rows["body_ipos"], axis=1) + rows["geom_rbound"][every, live]).max())
         mjm.bvh_aabb[adr:adr + mjm.body_bvhnum[self.object_body]] = [0.0, 0.0, 0.0, reach, reach, reach]
         return mjm
 
+    def _live_columns(self) -> np.ndarray:
+        """``[num_variants]`` each variant's live geom as a column of the geom rows."""
+        return np.searchsorted(self.object_geoms, self.variant_geoms)
 
-def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]]) -> mujoco.MjSpec:
+
+def object_geom_name(kind: str) -> str:
+    """The name of the object's geom of collision kind ``kind`` (``OBJECT_GEOM_KINDS``)."""
+    return f"{OBJECT_BODY}_{kind}"
+
+
+def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]],
+               kinds: tuple[str, ...]) -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
     spec.option.timestep = cfg.timestep
     spec.option.iterations = cfg.iterations
@@ -225,12 +274,33 @@ def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]
     base = np.asarray(cfg.hand.base_pos)
     obj = spec.worldbody.add_body(name=OBJECT_BODY, pos=(base + [0.05, 0.0, 0.09]).tolist())
     obj.add_freejoint(name="object_free")
-    obj.add_geom(name=OBJECT_GEOM, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=next(iter(meshes)),
-                 mass=0.1, condim=3, rgba=[0.8, 0.3, 0.2, 1.0])
+    for kind in kinds:  # shapes and masses are set per variant (_set_variant)
+        geom = obj.add_geom(name=object_geom_name(kind), type=_GEOM_TYPES[kind], condim=3,
+                            rgba=[0.8, 0.3, 0.2, 1.0])
+        if kind == "mesh":
+            geom.meshname = next(iter(meshes))
     # A camera for MuJoCo's own renderers (the depth benchmark's baselines).
     spec.worldbody.add_camera(name="depth", pos=[0.14, 0.16, 0.81], mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY,
                               targetbody=OBJECT_BODY, fovy=58.0)
     return spec
+
+
+_GEOM_TYPES = {"mesh": mujoco.mjtGeom.mjGEOM_MESH, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+               "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
+
+
+def _set_variant(spec: mujoco.MjSpec, v: Variant, asset: ObjectAsset, kinds: tuple[str, ...]) -> None:
+    """Gives the variant's kind of geom its shape, contact softness and the object's mass; the
+    other object geoms get no mass, so the compiled body inertia is the live shape's alone."""
+    for kind in kinds:
+        geom = spec.geom(object_geom_name(kind))
+        geom.mass = OBJECT_MASS if kind == v.kind else 0.0
+    live = spec.geom(object_geom_name(v.kind))
+    live.solref = list(asset.solref)
+    if v.kind == "mesh":
+        live.meshname = v.mesh_name
+    else:
+        live.size = list(asset.scaled_primitive_size(v.scale))
 
 
 def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]:
@@ -239,9 +309,11 @@ def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]
         # Seeded per object, so a variant's scale does not depend on which objects are loaded
         # with it (one grasp cache serves every subset).
         rng = np.random.default_rng([cfg.seed, zlib.crc32(name.encode())])
-        for i, s in enumerate(assets[name].scales):
+        asset = assets[name]
+        kind = asset.primitive if cfg.round_primitives and asset.primitive is not None else "mesh"
+        for i, s in enumerate(asset.scales):
             jitter = rng.uniform(-cfg.scale_jitter, cfg.scale_jitter) if cfg.scale_jitter else 0.0
-            out.append(Variant(name, float(s + jitter), f"{name}_s{i}", assets[name].soft))
+            out.append(Variant(name, float(s + jitter), f"{name}_s{i}", asset.soft, kind))
     return out
 
 
@@ -250,40 +322,57 @@ def build_scene(cfg: SceneConfig | None = None) -> Scene:
     cfg = cfg or SceneConfig()
     assets = {name: make_object(name, max_hull_vertices=cfg.hull_vertices) for name in cfg.objects}
     variants = _variants(cfg, assets)
+    kinds = tuple(k for k in OBJECT_GEOM_KINDS if any(v.kind == k for v in variants))
     meshes = {}
     for v in variants:
-        _, hull = assets[v.object_name].scaled(v.scale)
-        h = trimesh.convex.convex_hull(hull)
-        meshes[v.mesh_name] = (np.asarray(h.vertices), np.asarray(h.faces))
-    spec = _make_spec(cfg, meshes)
-    rows: dict[str, list[np.ndarray]] = {name: [] for name, _ in VARIANT_FIELDS}
+        if v.kind == "mesh":
+            _, hull = assets[v.object_name].scaled(v.scale)
+            h = trimesh.convex.convex_hull(hull)
+            meshes[v.mesh_name] = (np.asarray(h.vertices), np.asarray(h.faces))
+    spec = _make_spec(cfg, meshes, kinds)
+    firsts = {kind: next(k for k, v in enumerate(variants) if v.kind == kind) for kind in kinds}
+    for first in firsts.values():  # every object geom gets a valid shape before the first compile
+        _set_variant(spec, variants[first], assets[variants[first].object_name], kinds)
+    live: list[dict[str, np.ndarray]] = []  # per variant: field -> row of its live geom / the body
     mjm = None
     for k, v in enumerate(variants):
-        spec.geom(OBJECT_GEOM).meshname = v.mesh_name
-        spec.geom(OBJECT_GEOM).solref = list(assets[v.object_name].solref)
+        _set_variant(spec, v, assets[v.object_name], kinds)
         model = spec.compile()
         if k == 0:
             mjm = model
-        gid = model.geom(OBJECT_GEOM).id
-        bid = model.body(OBJECT_BODY).id
-        for name, kind in VARIANT_FIELDS:
-            rows[name].append(np.array(getattr(model, name)[gid if kind == "geom" else bid]))
-    spec.geom(OBJECT_GEOM).meshname = variants[0].mesh_name
-    spec.geom(OBJECT_GEOM).solref = list(assets[variants[0].object_name].solref)
+        gid, bid = model.geom(object_geom_name(v.kind)).id, model.body(OBJECT_BODY).id
+        live.append({name: np.array(getattr(model, name)[gid if kind == "geom" else bid])
+                     for name, kind in VARIANT_FIELDS})
     assert mjm is not None
+    # A parked geom keeps the real rows of the first variant of its kind, moved out of reach.
+    parked = {kind: {**live[first], "geom_pos": np.asarray(PARK_OFFSET, dtype=np.float64)}
+              for kind, first in firsts.items()}
+    rows = {}
+    for name, field_kind in VARIANT_FIELDS:
+        if field_kind == "body":
+            rows[name] = np.stack([row[name] for row in live])
+        else:  # a row per object geom: the variant's own for its live geom, the parked one else
+            rows[name] = np.stack([[row[name] if kind == v.kind else parked[kind][name] for kind in kinds]
+                                   for row, v in zip(live, variants, strict=True)])
     obj_body = mjm.body(OBJECT_BODY).id
+    object_geoms = np.array([mjm.geom(object_geom_name(kind)).id for kind in kinds], dtype=np.int64)
     hand_geoms = np.array([g for g in range(mjm.ngeom) if mjm.geom_bodyid[g] != obj_body], dtype=np.int64)
-    return Scene(
+    scene = Scene(
         config=cfg,
         mjm=mjm,
         variants=tuple(variants),
         assets=assets,
-        variant_rows={k: np.stack(v) for k, v in rows.items()},
+        variant_rows=rows,
+        object_geoms=object_geoms,
+        object_kinds=kinds,
+        variant_geoms=object_geoms[[kinds.index(v.kind) for v in variants]],
         object_body=obj_body,
-        object_geom=mjm.geom(OBJECT_GEOM).id,
+        object_geom=int(object_geoms[0]),
         object_qpos=int(mjm.jnt_qposadr[mjm.body_jntadr[obj_body]]),
         object_dof=int(mjm.jnt_dofadr[mjm.body_jntadr[obj_body]]),
         hand_geoms=hand_geoms,
         fingertip_sites=np.array([mjm.site(s).id for s in fingertip_site_names()], dtype=np.int64),
         fingertip_geoms=np.array([mjm.geom(s).id for s in fingertip_site_names()], dtype=np.int64),
     )
+    scene.use_variant(0)  # the compiled model has every object geom at the origin: park the unused
+    return scene

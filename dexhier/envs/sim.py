@@ -135,12 +135,14 @@ class BatchedSim:
 
     # -- variants ---------------------------------------------------------------------------
     def _write_variants(self) -> None:
+        """Writes each world's variant rows: every object geom (live or parked) and the body."""
         s = self.scene
+        geoms = torch.as_tensor(s.object_geoms, device=self.torch_device)
         for name, kind in VARIANT_FIELDS:
-            rows = torch.as_tensor(s.variant_rows[name], device=self.torch_device)
+            rows = torch.as_tensor(s.variant_rows[name], device=self.torch_device)[self.variant_ids]
             view = getattr(self.model, name)
-            idx = s.object_geom if kind == "geom" else s.object_body
-            view[:, idx] = rows[self.variant_ids].reshape(view[:, idx].shape).to(view.dtype)
+            idx = geoms if kind == "geom" else s.object_body
+            view[:, idx] = rows.reshape(view[:, idx].shape).to(view.dtype)
         self.refresh_object_constants()
 
     def refresh_object_constants(self, mask: torch.Tensor | None = None) -> None:
@@ -236,20 +238,26 @@ class BatchedSim:
         finite = torch.isfinite(d.qpos).all(-1) & torch.isfinite(d.qvel).all(-1)
         return ((d.overflow & FAULT_OVERFLOWS) != 0) | ~finite
 
-    def geom_contacts(self, geoms: torch.Tensor, other: int, *, max_dist: float = 0.0) -> torch.Tensor:
-        """``[num_worlds, len(geoms)]`` bool: geom ``geoms[k]`` touches geom ``other``.
+    def geom_contacts(self, geoms: torch.Tensor, other: int | np.ndarray | torch.Tensor, *,
+                      max_dist: float = 0.0) -> torch.Tensor:
+        """``[num_worlds, len(geoms)]`` bool: geom ``geoms[k]`` touches a geom of ``other``.
 
-        Reads MuJoCo Warp's pooled contact list on the device (no host sync), counting
-        contacts with distance <= ``max_dist``.
+        ``other``: one geom id or several (e.g. ``scene.object_geoms``: the object, whichever
+        of its geoms a world's variant collides with; as a tensor on the sim's device inside a
+        captured graph). Reads MuJoCo Warp's pooled contact list on the device (no host sync),
+        counting contacts with distance <= ``max_dist``.
         """
-        c, n = self.contacts, self.config.num_worlds
-        slot = torch.full((self.scene.mjm.ngeom,), len(geoms), dtype=torch.long, device=self.torch_device)
-        slot[geoms] = torch.arange(len(geoms), device=self.torch_device)
-        live = torch.arange(c.dist.shape[0], device=self.torch_device) < self.data.nacon[0]
+        c, n, dev = self.contacts, self.config.num_worlds, self.torch_device
+        ngeom = self.scene.mjm.ngeom
+        slot = torch.full((ngeom,), len(geoms), dtype=torch.long, device=dev)
+        slot[geoms] = torch.arange(len(geoms), device=dev)
+        is_other = torch.zeros(ngeom, dtype=torch.bool, device=dev)
+        is_other[torch.as_tensor(other, dtype=torch.long, device=dev)] = True
+        live = torch.arange(c.dist.shape[0], device=dev) < self.data.nacon[0]
         g1, g2 = c.geom[:, 0].long().clamp_min(0), c.geom[:, 1].long().clamp_min(0)
-        k = torch.where(g2 == other, slot[g1], torch.where(g1 == other, slot[g2], len(geoms)))
+        k = torch.where(is_other[g2], slot[g1], torch.where(is_other[g1], slot[g2], len(geoms)))
         hit = (live & (c.dist <= max_dist)).float()
-        count = torch.zeros(n, len(geoms) + 1, device=self.torch_device)
+        count = torch.zeros(n, len(geoms) + 1, device=dev)
         count.index_put_((c.worldid.long().clamp(0, n - 1), k), hit, accumulate=True)
         return count[:, : len(geoms)] > 0
 
