@@ -33,7 +33,7 @@ def mjwarp_model(scene: Scene, device: str):
     """MuJoCo Warp model with the object geom's fields batched per variant (world w: row w % V)."""
     import mujoco_warp as mjw
 
-    V, g = scene.num_variants, scene.object_geom
+    V, g = scene.num_variants, scene.object_geoms
     with wp.ScopedDevice(device):
         m = mjw.put_model(scene.mjm, batch_sizes={f: V for f in GEOM_FIELDS})
     for name in GEOM_FIELDS:
@@ -86,7 +86,7 @@ def bench_mjwarp(scene, m, kin, n, res, cam_pos, cam_rot, device, timing):
         mjw.render(m, d, rc)
         depth = rc.depth_data.numpy().reshape(k, res, res)
         seg = rc.seg_data.numpy().reshape(k, res, res, 2)
-    obj = (seg[..., 0] == scene.object_geom) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
+    obj = np.isin(seg[..., 0], scene.object_geoms) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
     return sec, np.where(obj, depth, 0.0).astype(np.float32)
 
 
@@ -131,7 +131,7 @@ def _mujoco_renderer_child(path: str) -> None:
         renderer.enable_segmentation_rendering()
         seg = np.stack([frame(w).copy() for w in range(k)])
         renderer.close()
-        obj = (seg[..., 0] == scene.object_geom) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
+        obj = np.isin(seg[..., 0], scene.object_geoms) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
         met = depth_metrics(np.where(obj, depth, 0.0), job[f"ref_{res}"])
         out[res] = {"sec": sec, "iou": met["iou"], "err": met["median_abs_err_mm"], "gl": gl,
                     "worlds": int(qpos.shape[0])}

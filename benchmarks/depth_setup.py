@@ -110,7 +110,7 @@ def reference(scene: Scene, qpos: np.ndarray, variant: np.ndarray, cam: PinholeC
         mujoco.mj_kinematics(m, d)
         out[w] = raycast_depth(m, d, cam_pos=cam.pos[0].cpu().numpy(), cam_rot=cam.rot[0].cpu().numpy(),
                                intrinsics=cam.intrinsics[0].cpu().numpy(), height=cfg.height,
-                               width=cfg.width, object_geoms=[scene.object_geom])
+                               width=cfg.width, object_geoms=scene.object_geoms)
     scene.use_variant(0)
     return out
 

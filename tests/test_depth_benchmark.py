@@ -47,7 +47,7 @@ def test_camera_and_states(setup):
     np.testing.assert_allclose(kin["obj_pos"], qpos[:, scene.object_qpos:scene.object_qpos + 3], atol=1e-6)
     assert (ref > 0).sum(axis=(1, 2)).min() > 20, "every world should see its object"
     # the scene's model is back on variant 0 after the per-world passes
-    assert scene.mjm.geom_dataid[scene.object_geom] == scene.variant_rows["geom_dataid"][0]
+    assert np.array_equal(scene.mjm.geom_dataid[scene.object_geoms], scene.variant_rows["geom_dataid"][0])
 
 
 def test_renderers_match_reference(setup):

@@ -33,7 +33,7 @@ def _reference(env: RotationEnv, w: int, *, with_hand: bool = True) -> np.ndarra
     cam = env.camera.renderer.camera
     return raycast_depth(mjm, d, cam_pos=cam.pos[w].numpy(), cam_rot=cam.rot[w].numpy(),
                          intrinsics=cam.intrinsics[w].numpy(), height=64, width=64,
-                         object_geoms=[scene.object_geom])
+                         object_geoms=scene.object_geoms)
 
 
 def test_depth_matches_ray_casting_with_finger_occlusion(env):
