@@ -142,8 +142,8 @@ def main() -> None:
     scene_note = f"real Allegro hand + {V} variants ({'/'.join(args.objects)}) round-robin, cached grasps"
     ours_note = (f"{scene_note}; {args.points} surfels/variant (splat scale {args.splat_scale:g}) on the render mesh, hand boxes+capsules "
                  f"occlude; timed: render() only")
-    mjw_note = (f"{scene_note}; depth only, timed: refit_bvh+render; object = its collision mesh (convex "
-                f"hull of the render mesh), variants via batched geom fields")
+    mjw_note = (f"{scene_note}; depth only, timed: refit_bvh+render; object = its collision geoms (convex "
+                f"hull of the render mesh, or the cylinder or sphere it is), variants via batched geom fields")
     acc_note = (f"accuracy vs mj_multiRay on worlds 0-{ACC_WORLDS - 1} (variants "
                 f"{', '.join(v.mesh_name for v in scene.variants[:ACC_WORLDS])})")
     if device.startswith("cuda"):
