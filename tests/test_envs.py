@@ -203,6 +203,28 @@ def test_faults_are_counted_reset_and_truncate():
         assert torch.isfinite(out["info", key].float()).all(), key  # no NaN leaks into logged means
 
 
+@pytest.mark.parametrize("what", ["joint_spin", "object_thrown"])
+def test_finite_divergence_is_a_fault_and_the_other_worlds_are_untouched(what):
+    """A joint spun to 1e11 rad/s (beyond MuJoCo's 1e10 bound) or an object thrown at 1e4 m/s
+    (finite, beyond the physical speed bound) is counted and reset; no reward of it goes out."""
+    env, twin = make_rotation(), make_rotation()
+    td, twin_td = env.reset(), twin.reset()
+    w = 1
+    if what == "joint_spin":
+        env.sim.data.qvel[w, 2] = 1e11
+    else:
+        env.sim.data.qvel[w, env.scene.object_dof] = 1e4
+    action = torch.full((N, 16), 0.3)
+    out = env.step(td.set("action", action))["next"]
+    ref = twin.step(twin_td.set("action", action))["next"]
+    assert out["info", "sim_faults"][:, 0].tolist() == [int(i == w) for i in range(N)]
+    assert env.fault_count.item() == 1 and out["reward"][w].item() == 0.0 and out["truncated"][w].item()
+    assert out["reward"].abs().max() < 10.0
+    others = torch.arange(N) != w
+    assert torch.equal(env.sim.data.qpos[others], twin.sim.data.qpos[others])
+    assert torch.equal(out["reward"][others], ref["reward"][others])
+
+
 def test_collector_with_transforms():
     env = TransformedEnv(make_rotation(), StepCounter())
     env.append_transform(RewardSum())

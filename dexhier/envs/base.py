@@ -177,6 +177,8 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         self.metrics.finish()
         self._steps.add_(1)
         faults = sim.faults()
+        if cfg.max_object_speed is not None:
+            faults |= sim.object_velocity()[0].norm(dim=-1) > cfg.max_object_speed
         self._faults.copy_(faults)
         self.fault_count.add_(faults.sum())
         # Never continue on a broken state: put faulted worlds back to their episode start.

@@ -60,6 +60,10 @@ class InHandConfig:
             below its height at the episode start (m).
         drop_radius: optional extra check, off by default: terminate when the object is farther
             than this from the hand centre in the horizontal plane (m).
+        max_object_speed: a world whose object moves faster than this (m/s) counts as a physics
+            fault and is reset, like a NaN; no in-hand motion, push or fall out of the hand
+            comes near it (an object falling off the palm leaves the episode at ~1 m/s). None
+            turns the check off.
         nconmax / njmax: MuJoCo Warp contact and constraint capacity per world.
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
         seed: seed of the env's generator (grasps, randomization, noise, tasks).
@@ -83,6 +87,7 @@ class InHandConfig:
     drop_height: float = 0.52
     drop_depth: float | None = None
     drop_radius: float | None = None
+    max_object_speed: float | None = 5.0
     nconmax: int = 40
     njmax: int = 192
     use_graph: bool | None = None
@@ -102,9 +107,9 @@ class InHandConfig:
         for name in ("joint_noise", "object_pos_noise", "object_rot_noise"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("drop_radius", "drop_depth"):
+        for name in ("drop_radius", "drop_depth", "max_object_speed"):
             if getattr(self, name) is not None and getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0 (m), or None to leave that check out; got {getattr(self, name)}")
+                raise ValueError(f"{name} must be > 0, or None to leave that check out; got {getattr(self, name)}")
         if self.depth_points < 16:
             raise ValueError(f"depth_points must be >= 16, got {self.depth_points}")
         if self.drop_height >= self.scene.hand.base_pos[2] + 0.2:

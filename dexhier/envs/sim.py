@@ -28,6 +28,8 @@ log = logging.getLogger(__name__)
 
 # Capacity overflows and broken collision buffers make the state wrong; solver iteration limits
 # only make it less converged (they are common in hard contacts and are not faults).
+# Classic MuJoCo's bound on a sane qpos/qvel entry (mjMAXVAL): beyond it, mj_step warns and resets.
+MAX_STATE_VALUE = 1e10
 FAULT_OVERFLOWS = int(mjw.OverflowType.ALL & ~(mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS))
 
 DATA_VIEWS = ("qpos", "qvel", "qacc", "ctrl", "act", "qacc_warmstart", "qfrc_applied",
@@ -233,10 +235,11 @@ class BatchedSim:
             mjw.kinematics(self.m, self.d)
 
     def faults(self) -> torch.Tensor:
-        """``[num_worlds]`` bool: an overflow flag is set or the state is not finite."""
+        """``[num_worlds]`` bool: an overflow flag is set, or a state value is not finite or
+        beyond ``MAX_STATE_VALUE`` (a divergence that stays finite for a few steps)."""
         d = self.data
-        finite = torch.isfinite(d.qpos).all(-1) & torch.isfinite(d.qvel).all(-1)
-        return ((d.overflow & FAULT_OVERFLOWS) != 0) | ~finite
+        sane = (d.qpos.abs() <= MAX_STATE_VALUE).all(-1) & (d.qvel.abs() <= MAX_STATE_VALUE).all(-1)  # NaN: False
+        return ((d.overflow & FAULT_OVERFLOWS) != 0) | ~sane
 
     def geom_contacts(self, geoms: torch.Tensor, other: int | np.ndarray | torch.Tensor, *,
                       max_dist: float = 0.0) -> torch.Tensor:
