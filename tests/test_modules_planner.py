@@ -77,9 +77,15 @@ def test_ablation_input_widths(inputs, width, feedback):
     assert out["plan", "obs"].shape == (3, expected)
 
 
+def test_the_default_input_is_the_top_of_the_ladder():
+    # the paper's final model: "incorporating proprioception yields the best performance"
+    assert PlannerConfig().inputs == PLANNER_INPUT_SETS[-1] == "proprioception"
+    assert PlannerConfig().input_dim == 426 + 8
+
+
 def test_no_residual_switch_removes_head_and_residual_inputs():
     cfg = PlannerConfig(use_residual=False, **SMALL)
-    assert cfg.input_dim == 96 + 6 * 7 + 8
+    assert cfg.input_dim == 96 + 6 * 7 + 6 * 2 * 16 + 8
     policy, _ = make_policy(cfg)
     out = policy(synthetic_obs(4))
     assert ("plan", "residual") not in out.keys(True)

@@ -57,3 +57,15 @@ def test_noise_levels_pair_the_papers_rotation_and_position_noise():
         "none": (0.0, 0.0), "stage1": (0.05, 0.005), "mid": (0.1, 0.01), "high": (0.15, 0.015)}
     assert (default.object_rot_noise, default.object_pos_noise) == (0.05, 0.005)
     assert direct.object_rot_noise == 0.2  # a direct override still wins over the group
+
+
+def test_every_stage_builds_the_default_planner_input_and_the_ladder_sweep_covers_every_rung():
+    from dexhier.modules import PLANNER_INPUT_SETS, PlannerConfig
+
+    for stage in ("train_planner", "train_estimator", "evaluate"):
+        with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / stage), version_base="1.3"):
+            for preset in ("smoke", "full"):
+                cfg = compose("config", overrides=[f"preset={preset}"])
+                assert cfg.model.planner.inputs == PlannerConfig().inputs, (stage, preset)
+    ladder = OmegaConf.load(ROOT / "experiments" / "sweeps" / "ladder.yaml")
+    assert list(ladder.parameters["model.planner.inputs"]["values"]) == list(PLANNER_INPUT_SETS)

@@ -13,7 +13,10 @@ quaternions enter as 6-D; ζ = q_goal ⊗ conj(q)):
 ``proprioception``  + θ_{t-5:t}, joint targets_{t-5:t}                    426
 ==================  ====================================================  ==============
 
-``plan_actions`` is the paper's input. Without the residual head (``use_residual=False``) a
+The sets are the rungs of the paper's input ladder (Fig. 6 right); its final model takes the
+top one, ``proprioception`` (the default): "incorporating proprioception yields the best
+performance". The lower rungs stay selectable for the ladder sweep
+(``experiments/sweeps/ladder.yaml``). Without the residual head (``use_residual=False``) a
 past action is the 7-D one-hot only (``plan_actions`` → 138). With skill feedback
 (``use_skill_feedback=True``) the skill's z_t (8) is appended: the latent of the current step,
 which the hierarchy computes before the planner acts (the skill's latent half reads no axis).
@@ -30,8 +33,8 @@ Example:
     >>> cfg = PlannerConfig(inputs="quat_diff", use_skill_feedback=False)
     >>> cfg.input_dim
     6
-    >>> PlannerConfig().input_dim  # the paper's full input
-    242
+    >>> PlannerConfig().input_dim  # the paper's final model: proprioception and z
+    434
 """
 
 from __future__ import annotations
@@ -62,7 +65,8 @@ class PlannerConfig:
     """Planner network and its ablation switches.
 
     Args:
-        inputs: one of :data:`PLANNER_INPUT_SETS` (see the module docstring table).
+        inputs: one of :data:`PLANNER_INPUT_SETS` (see the module docstring table); the
+            paper's final model uses the top rung, ``proprioception``.
         use_residual: add the 16-D Gaussian residual head (off: the categorical only).
         use_skill_feedback: append the skill's z_t to the input.
         history_steps: K, steps of state/action history (6 in the paper).
@@ -73,7 +77,7 @@ class PlannerConfig:
             weight is small because a 16-D Gaussian's entropy is ~16× a 7-way categorical's.
     """
 
-    inputs: str = "plan_actions"
+    inputs: str = "proprioception"
     use_residual: bool = True
     use_skill_feedback: bool = True
     history_steps: int = 6

@@ -62,7 +62,7 @@ skill:
 
 model:
   planner:
-    inputs: plan_actions
+    inputs: proprioception  # input ladder rung (PLANNER_INPUT_SETS); the top one is the paper's final model
     use_residual: true
     use_skill_feedback: true
     history_steps: 6
