@@ -293,3 +293,23 @@ def test_reorient_goal_reached_holds_until_the_episode_resets():
     reset[0] = True
     td = env.reset(td.set("_reset", reset))
     assert not td["goal_reached"].any()
+
+
+def test_reaching_the_goal_ends_the_episode_and_a_dropped_object_at_its_goal_is_no_success():
+    assert ReorientConfig().terminate_on_success  # the planner's and the baseline's episodes end at success
+    env = ReorientEnv(ReorientConfig(num_worlds=N, scene=SCENE, goal="single", success_threshold=0.3))
+    td = env.reset()
+    _, quat = env.sim.object_pose()
+    env._goal[:2] = quat[:2]  # worlds 0 and 1 sit at their goals
+    env.sim.data.qpos[1, 18] = 0.3  # ... but world 1's object falls out of the hand
+    out = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    assert out["terminated"][0, 0] and out["success"][0, 0] and out["goal_reached"][0, 0] and out["done"][0, 0]
+    assert out["terminated"][1, 0] and not out["success"][1, 0] and not out["goal_reached"][1, 0]
+    assert not out["done"][2:].any() and not out["goal_reached"][2:].any()
+    # off: the episode goes on at the goal
+    env = ReorientEnv(ReorientConfig(num_worlds=N, scene=SCENE, goal="single", success_threshold=0.3,
+                                     terminate_on_success=False))  # fmt: skip
+    td = env.reset()
+    env._goal[0] = env.sim.object_pose()[1][0]
+    out = env.step(td.set("action", torch.zeros(N, 16)))["next"]
+    assert out["success"][0, 0] and not out["done"][0, 0]

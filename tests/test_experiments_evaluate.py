@@ -133,27 +133,50 @@ def test_sweep_config_rejects_typos_and_full_preset_sweeps_each_heldout_object()
 
 
 def test_figures_count_each_worlds_first_episode_only():
-    # world 0 drops at step 2 and its next episode succeeds at step 4; world 1 succeeds at
-    # step 1; world 2 faults at step 3 (rewound near its goal); world 3 never succeeds
+    # world 0 drops at step 2 and its next episode succeeds at step 4; world 1 reaches its goal
+    # at step 1, which ends its episode (terminate_on_success), and its next episode drops at
+    # step 3; world 2 faults at step 3 (rewound near its goal); world 3 never succeeds
     n, t = 4, 6
     done = torch.zeros(n, t, 1, dtype=torch.bool)
+    terminated = torch.zeros(n, t, 1, dtype=torch.bool)
     success = torch.zeros(n, t, 1, dtype=torch.bool)
     faults = torch.zeros(n, t, 1, dtype=torch.long)
     dist = torch.linspace(1.0, 2.0, n * t).reshape(n, t, 1)
-    done[0, 2], success[0, 4] = True, True
-    success[1, 1] = True
-    done[2, 3], faults[2, 3], success[2, 3] = True, 1, True
+    done[0, 2], terminated[0, 2], success[0, 4] = True, True, True
+    success[1, 1], done[1, 1], terminated[1, 1] = True, True, True
+    done[1, 3], terminated[1, 3] = True, True
+    done[2, 3], faults[2, 3], success[2, 3] = True, 1, True  # a fault truncates
     metric = torch.ones(n, t, 1)
     metric[2, 3] = 100.0  # computed from a broken state
     metric[0, 3:] = 50.0  # another episode's
-    nxt = TensorDict({"done": done, "success": success, "goal_distance": dist,
+    metric[1, 2:] = 50.0
+    nxt = TensorDict({"done": done, "terminated": terminated, "success": success, "goal_distance": dist,
                       ("info", "sim_faults"): faults, **{("info", m): metric for m in METRICS}}, [n, t])
     row = episode_figures(nxt)
-    assert row["success"] == 0.25  # world 1 only
+    assert row["success"] == 0.25  # world 1 only: its episode ended by success, no drop
+    assert row["dropped"] == 0.25  # world 0 only
     assert row["sim_faults"] == 1
-    expected = torch.stack([dist[0, 2], dist[1, 5], dist[2, 3], dist[3, 5]]).mean()
+    expected = torch.stack([dist[0, 2], dist[1, 1], dist[2, 3], dist[3, 5]]).mean()
     assert row["final_distance"] == pytest.approx(float(expected))
     assert all(row[m] == pytest.approx(1.0) for m in METRICS)
+
+
+def test_an_episode_ended_by_reaching_the_goal_counts_as_a_success_in_a_real_rollout():
+    from tensordict.nn import TensorDictModule
+
+    from dexhier.envs import ReorientConfig, ReorientEnv, SceneConfig
+
+    env = ReorientEnv(ReorientConfig(num_worlds=3, scene=SceneConfig(objects=("tennis_ball",)), goal="single",
+                                     success_threshold=0.3))  # fmt: skip
+    td = env.reset()
+    env._goal[0] = env.sim.object_pose()[1][0]  # world 0 starts at its goal: success (and the end) at step 1
+    hold = TensorDictModule(lambda q: torch.zeros_like(q), in_keys=["joint_pos"], out_keys=["action"])
+    data = env.rollout(4, hold, auto_reset=False, tensordict=td, break_when_any_done=False)
+    nxt = data["next"]
+    assert nxt["terminated"][0, 0, 0] and nxt["goal_reached"][0, 0, 0]
+    assert not nxt["goal_reached"][0, 1:].any()  # the next episode drew a new goal, π/2 or π away
+    row = episode_figures(nxt)
+    assert row["success"] == pytest.approx(1 / 3) and row["dropped"] == 0.0
 
 
 def test_evaluation_uses_the_eval_joint_noise_in_both_presets():

@@ -69,3 +69,12 @@ def test_every_stage_builds_the_default_planner_input_and_the_ladder_sweep_cover
                 assert cfg.model.planner.inputs == PlannerConfig().inputs, (stage, preset)
     ladder = OmegaConf.load(ROOT / "experiments" / "sweeps" / "ladder.yaml")
     assert list(ladder.parameters["model.planner.inputs"]["values"]) == list(PLANNER_INPUT_SETS)
+
+
+def test_the_reorientation_stages_end_episodes_at_success():
+    from dexhier.envs import ReorientConfig
+
+    assert ReorientConfig().terminate_on_success
+    for stage in ("train_planner", "train_baseline", "train_estimator", "evaluate"):
+        with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / stage), version_base="1.3"):
+            assert compose("config").env.terminate_on_success is True, stage

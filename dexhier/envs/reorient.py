@@ -8,7 +8,10 @@ the paper's protocols):
 - ``"multi"``:  two different canonical axes, π/2 each, composed.
 
 Reward r = 1 / (d + ε) + λ_s·1(success), d the rotation distance (rad) to the goal; success
-when d < ``success_threshold``. The object state the policy sees is noisy (σ_r, σ_p; the
+when d < ``success_threshold`` (not on a step whose physics faulted or whose object fell out of
+the hand). Reaching the goal ends the episode (``terminate_on_success``, a termination: no
+value is bootstrapped past it), so an episode ends by success, by a drop or at its length;
+``goal_reached`` tells a success from a drop. The object state the policy sees is noisy (σ_r, σ_p; the
 paper's stage 1 uses 0.05 rad and 0.005 m). The env takes the final 16-D joint action; the
 planner and the skill live in the policy (``dexhier.modules``).
 
@@ -54,7 +57,9 @@ class ReorientConfig(InHandConfig):
         success_threshold: rotation distance counted as success (rad).
         reward_eps: ε of 1 / (d + ε).
         success_bonus: λ_s.
-        terminate_on_success: end the episode when the goal is reached.
+        terminate_on_success: end the episode (terminated) when the goal is reached, as the
+            paper's planner and baseline train and are evaluated; off, an episode runs its
+            whole length and may leave the goal again.
     """
 
     object_pos_noise: float = 0.005
@@ -63,7 +68,7 @@ class ReorientConfig(InHandConfig):
     success_threshold: float = 0.4
     reward_eps: float = 0.1
     success_bonus: float = 10.0
-    terminate_on_success: bool = False
+    terminate_on_success: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -140,8 +145,9 @@ class ReorientEnv(InHandEnv):
         cfg = self.config
         _, quat = self.sim.object_pose()
         self._distance.copy_(quat_distance(quat, self._goal))
-        # a faulted world was rewound to its start pose: no success can come from that pose
-        success = (self._distance < cfg.success_threshold) & ~self._faults
+        # a faulted world was rewound to its start pose: no success can come from that pose;
+        # nor from an object that fell out of the hand (terminated by the drop check above)
+        success = (self._distance < cfg.success_threshold) & ~self._faults & ~self._terminated
         self._success.copy_(success)
         self._reached.logical_or_(success)
         terms = torch.stack([1.0 / (self._distance + cfg.reward_eps), cfg.success_bonus * success.float()], -1)

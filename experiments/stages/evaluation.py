@@ -3,8 +3,9 @@
 Rows: (policy, protocol, state) with ``state`` "noisy" (stage 1: noisy ground truth) or
 "estimate" (stage 2: the estimator drives the planner; for the heuristic planner and the
 baseline see ``stages.stage2``). Columns: ``success`` (fraction of
-episodes that reached the goal at any step), ``final_distance`` (rad, at the episode's last
-step), and the smoothness metrics ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``
+episodes that reached the goal at any step: with ``terminate_on_success`` that step ends the
+episode), ``dropped`` (fraction that ended with the object out of the hand, never at the
+goal), ``final_distance`` (rad, at the episode's last step), and the smoothness metrics ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``
 (per-step means; the paper prints Work and LinVel ×10). One world runs one episode
 (num_worlds = episodes): its first one. The env resets a world whose object dropped (or
 whose physics faulted) and runs on, and what follows is another episode, so it is left out.
@@ -53,7 +54,10 @@ def episode_figures(nxt) -> dict[str, float]:
     last = first.sum(1) - 1  # the first episode's last step in each world
     faults = _steps(nxt.get(("info", "sim_faults"))) > 0
     kept = first & ~faults
-    row = {"success": float((_steps(nxt.get("success")) & kept).any(dim=1).float().mean()),
+    success = (_steps(nxt.get("success")) & kept).any(dim=1)
+    ended_terminated = _steps(nxt.get("terminated")).gather(1, last[:, None])[:, 0]
+    row = {"success": float(success.float().mean()),
+           "dropped": float((ended_terminated & ~success).float().mean()),
            "final_distance": float(_steps(nxt.get("goal_distance")).gather(1, last[:, None]).mean()),
            "sim_faults": int((faults & first).sum())}  # fmt: skip
     w = kept.float()

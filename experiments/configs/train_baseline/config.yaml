@@ -35,7 +35,7 @@ env:
   success_threshold: 0.4
   reward_eps: 0.1
   success_bonus: 10.0       # lambda_s
-  terminate_on_success: false
+  terminate_on_success: true   # reaching the goal ends the episode
   depth: false
   # depth_noise, depth_renderer (its camera too): nested options over the env's defaults,
   # e.g. +env.depth_noise.gaussian_std=0.005 +env.depth_renderer.camera.pos_std=0.0
