@@ -13,7 +13,8 @@ reward, the energy figures (torque, work, dof_acc, dof_vel, lin_vel) and the sim
 Writes under ``out_dir``: ``skill.csv`` (one row per skill × axis × object, with the set in
 ``split``), ``skill.md`` (axes × objects per skill and set, speed / TTF, with the set means),
 ``skill.png`` (clipped speed per axis, training vs held-out, a panel per skill) and
-``skill_<skill>.gif`` (one rollout per axis: the object's frame, the axis, the fingertips).
+``skill_<skill>_<axis>.mp4`` (one rendered rollout per axis of the first object set's first
+variant, the commanded axis drawn through the object; GIF without the ``video`` extra).
 
     python experiments/evaluate_skill.py                  # smoke: random teacher and student, CPU
     python experiments/evaluate_skill.py preset=full      # the teacher and student of record, GPU
@@ -41,7 +42,6 @@ from stages.skill_eval import (
     object_sets,
     plot_skill_speeds,
     write_skill_csv,
-    write_skill_gif,
     write_skill_markdown,
 )
 
@@ -61,20 +61,18 @@ def main(cfg: DictConfig) -> None:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for skill in skills:
-        gif_rollout = None
-        for set_name, objects in sets.items():
-            set_rows, rollout = evaluate_skill_set(
+        for i, (set_name, objects) in enumerate(sets.items()):
+            set_rows, videos = evaluate_skill_set(
                 plain(cfg.env), skill, set_name, objects, axes=axes, episodes_per_variant=int(cfg.episodes_per_variant),
-                video_steps=video.steps, device=device, seed=int(cfg.seed), progress=bool(cfg.progress))  # fmt: skip
+                device=device, seed=int(cfg.seed), video=video if i == 0 else None, video_dir=out,
+                progress=bool(cfg.progress))  # fmt: skip
             rows += set_rows
-            if gif_rollout is None:  # the first object set's
-                gif_rollout = rollout
-        if video.enabled and plt is not None:
-            print(f"[dexhier] evaluate_skill: {write_skill_gif(plt, gif_rollout, axes, out / f'skill_{skill.name}.gif', video)}")
+            for path in videos:
+                print(f"[dexhier] evaluate_skill: {path}")
     write_skill_csv(rows, out / "skill.csv")
     print(write_skill_markdown(rows, out / "skill.md").read_text())
     if plt is None:
-        warnings.warn("plots are off (or matplotlib is missing): no skill.png or GIFs", stacklevel=2)
+        warnings.warn("plots are off (or matplotlib is missing): no skill.png", stacklevel=2)
     else:
         plot_skill_speeds(plt, rows, out / "skill.png")
     print(f"[dexhier] evaluate_skill: results in {out}")

@@ -50,8 +50,19 @@ def evaluated(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("evaluate_skill")
     evaluate_skill.main(_compose(
         f"out_dir={out}", "progress=false", "plots=true", f"axes={AXIS_IDS}", f"episode_length={STEPS}",
-        f"objects=[{','.join(OBJECTS.values())}]", f"video.steps={VIDEO_STEPS}", "video.dpi=20"))  # fmt: skip
+        f"objects=[{','.join(OBJECTS.values())}]", f"video.steps={VIDEO_STEPS}", "video.width=64",
+        "video.height=48", f"video.enabled={_has_gl()}"))  # fmt: skip
     return out
+
+
+def _has_gl() -> bool:
+    from dexhier.render.video import select_gl_backend
+
+    try:
+        select_gl_backend()
+    except RuntimeError:
+        return False
+    return True
 
 
 def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
@@ -72,11 +83,11 @@ def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
         assert f"| {skill} | train | **train mean** |" in table
         assert f"| {skill} | held-out | **held-out mean** |" in table
     assert (evaluated / "skill.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    from PIL import Image
-
-    for skill in SKILLS:
-        with Image.open(evaluated / f"skill_{skill}.gif") as gif:
-            assert gif.n_frames == VIDEO_STEPS
+    if not _has_gl():
+        pytest.skip("no OpenGL backend for MuJoCo's renderer: install libegl1 and libgl1-mesa-dri, or libosmesa6")
+    for skill in SKILLS:  # one rendered video per commanded axis
+        videos = sorted(p.name for p in evaluated.glob(f"skill_{skill}_*"))
+        assert [v.rsplit(".", 1)[0] for v in videos] == sorted(f"skill_{skill}_{a}" for a in AXIS_LABELS), videos
 
 
 # -- the figures of hand-made rollouts ------------------------------------------------------------

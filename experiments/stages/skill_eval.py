@@ -39,16 +39,16 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm.auto import tqdm
 
 from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
-from dexhier.envs.rotation import AXES, COMMANDED_AXIS
+from dexhier.envs.rotation import COMMANDED_AXIS
 from dexhier.modules import keys
 from dexhier.modules.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
 from dexhier.objectives.env_factory import make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from dexhier.render.video import RolloutRecorder, VideoConfig
 from stages.distill import SkillAsPolicy
 from stages.evaluation import METRICS
 from stages.hierarchy import skill_primers
 from stages.skills import history_steps_of, load_skill
-from stages.video import _draw_axes
 
 AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # commanded axis ids 0..5
 OBJECT_SETS = {"train": TRAIN_OBJECTS, "held-out": HELDOUT_OBJECTS}
@@ -67,28 +67,25 @@ class Skill:
 
 @dataclass(frozen=True)
 class SkillVideoConfig:
-    """The per-axis rollout GIF of each skill (the first object set's first variant); the values
-    are the config's ``video`` section.
+    """The rendered rollout video of each skill per commanded axis (the first object set's first
+    variant), ``skill_<skill>_<axis>.mp4`` (GIF without the ``video`` extra); the values are the
+    config's ``video`` section.
 
     Args:
-        enabled: write ``skill_<skill>.gif``.
+        enabled: write the videos (needs an OpenGL backend for MuJoCo's renderer, see
+            ``dexhier.render.video``).
         steps: frames (control steps from the episode start; at most the episode length).
-        fps / dpi / size: frames per second, resolution, panel side (inches).
-        axis_length: drawn length of the object's frame axes (m).
-        view_radius: half-width of each panel's cube around the start position (m).
+        width / height: pixels of each frame.
     """
 
     enabled: bool
     steps: int
-    fps: int
-    dpi: int
-    size: float
-    axis_length: float
-    view_radius: float
+    width: int = 480
+    height: int = 360
 
     def __post_init__(self) -> None:
-        if self.steps < 1 or self.fps < 1 or self.dpi < 10 or self.size <= 0:
-            raise ValueError("video.steps and video.fps must be >= 1, video.dpi >= 10 and video.size > 0")
+        if self.steps < 1:
+            raise ValueError(f"video.steps must be >= 1, got {self.steps}")
 
 
 # -- figures ------------------------------------------------------------------------------------
@@ -210,83 +207,75 @@ def skill_env(env_options: Mapping, skill: Skill, objects: Sequence[str], num_wo
     return make_env_stack(env, stack, extra=skill_primers(skill.module))
 
 
-@dataclass
-class Rollout:
-    """What :func:`run_skill` keeps: the figures' inputs ``data`` ``[N, T]`` and, for the GIF,
-    the start-of-step poses and fingertips of one world per axis, ``[A, S, ...]``, and whether
-    its first episode still runs at each of those steps."""
-
-    data: TensorDictBase
-    video_pos: torch.Tensor
-    video_quat: torch.Tensor
-    video_tips: torch.Tensor
-    video_in_episode: torch.Tensor
-
-
 _ROOT_KEYS = (keys.OBJECT_QUAT, keys.ROT_AXIS)
 _NEXT_KEYS = (keys.OBJECT_QUAT, "done", "terminated", *(("info", k) for k in ("rotate_reward", "sim_faults", *METRICS)))
 
 
 @torch.no_grad()
-def run_skill(env, skill: Skill, axis_ids: torch.Tensor, *, steps: int, video_worlds: torch.Tensor,
-              video_steps: int, progress: bool = False) -> Rollout:
+def run_skill(env, skill: Skill, axis_ids: torch.Tensor, *, steps: int,
+              recorders: Sequence[RolloutRecorder] = (), video_steps: int = 0, progress: bool = False) -> TensorDictBase:
     """One deterministic episode of ``steps`` steps per world, world i commanded ``axis_ids[i]``;
-    the GIF keeps the first ``video_steps`` steps of the ``video_worlds``."""
-    base, policy = env.base_env, SkillAsPolicy(skill.module)
+    returns the figures' inputs ``[N, T]``. Each of ``recorders`` renders its world for the first
+    ``video_steps`` steps (frame t: the state the skill acts on at step t)."""
+    policy = SkillAsPolicy(skill.module)
     axis_ids = axis_ids.to(env.device)
     td = env.reset(TensorDict({COMMANDED_AXIS: axis_ids}, batch_size=env.batch_size, device=env.device))
     if not torch.equal(td.get("rot_axis_id"), axis_ids):
         raise RuntimeError("the env did not take the commanded axes (commanded_axis_id did not reach it)")
-    tips = torch.as_tensor(base.scene.fingertip_sites, device=base.sim.data.site_xpos.device)
-    vw = video_worlds.to(env.device)
-    records, pos, quat, fingertips = [], [], [], []
+    records = []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         for t in tqdm(range(steps), desc=f"{skill.name} rollout", disable=not progress):
+            td = policy(td)
             if t < video_steps:
-                pos.append(td.get(keys.OBJECT_POS)[vw])
-                quat.append(td.get(keys.OBJECT_QUAT)[vw])
-                fingertips.append(base.sim.data.site_xpos[vw][:, tips].clone())
-            td = env.step(policy(td))
+                for recorder in recorders:
+                    recorder.record(td)
+            td = env.step(td)
             record = td.select(*_ROOT_KEYS).clone()
             record.set("next", td.get("next").select(*_NEXT_KEYS).clone())
             records.append(record)
             td = step_mdp(td)
-    data = torch.stack(records, dim=1).cpu()
-    done = _per_step(data.get(("next", "done")))
-    in_first = (done.cumsum(1) - done.long()) == 0  # at a step's start: the first episode still runs
-    stack = lambda xs: torch.stack(xs, dim=1).cpu()  # noqa: E731
-    return Rollout(data, stack(pos), stack(quat), stack(fingertips), in_first[video_worlds.cpu(), :video_steps])
+    return torch.stack(records, dim=1).cpu()
 
 
 def evaluate_skill_set(env_options: Mapping, skill: Skill, set_name: str, objects: Sequence[str], *,
-                       axes: Sequence[int], episodes_per_variant: int, video_steps: int,
-                       device: torch.device, seed: int, progress: bool = False) -> tuple[list[dict], Rollout]:
-    """The rows of ``skill`` on one object set (one per axis × object) and its rollout; the
-    episodes last ``env_options["episode_length"]`` steps."""
+                       axes: Sequence[int], episodes_per_variant: int, device: torch.device, seed: int,
+                       video: SkillVideoConfig | None = None, video_dir: Path | None = None,
+                       progress: bool = False) -> tuple[list[dict], list[Path]]:
+    """The rows of ``skill`` on one object set (one per axis × object) and, with ``video``, the
+    paths of its per-axis videos in ``video_dir``; the episodes last
+    ``env_options["episode_length"]`` steps."""
     variants = num_variants(objects)
     axis_ids = world_axes(axes, variants, episodes_per_variant)
     env = skill_env(env_options, skill, objects, len(axis_ids), device=device, seed=seed)
     env.set_seed(seed)
+    recorders: list[RolloutRecorder] = []
     try:
         base = env.base_env
         if base.scene.num_variants != variants:
             raise RuntimeError(f"the scene has {base.scene.num_variants} variants, the world layout {variants}")
         steps = base.config.episode_length
-        video_worlds = torch.arange(len(axes)) * variants  # the first variant's first world per axis
-        rollout = run_skill(env, skill, axis_ids, steps=steps, video_worlds=video_worlds,
-                            video_steps=min(video_steps, steps), progress=progress)  # fmt: skip
+        if video is not None and video.enabled:
+            config = VideoConfig(width=video.width, height=video.height, overlays=("axis", "text"))
+            # the first variant's first world per axis
+            recorders = [RolloutRecorder(env, world=int(a) * variants, config=config) for a in range(len(axes))]
+        data = run_skill(env, skill, axis_ids, steps=steps, recorders=recorders,
+                         video_steps=min(video.steps, steps) if recorders else 0, progress=progress)  # fmt: skip
         world_object = [base.scene.variants[v].object_name for v in base.sim.variant_ids.tolist()]
         rows = []
         for axis in axes:
             for name in objects:
                 worlds = [i for i, (a, o) in enumerate(zip(axis_ids.tolist(), world_object, strict=True))
                           if a == axis and o == name]
-                figures = skill_figures(rollout.data[torch.tensor(worlds)], control_dt=base.control_dt,
+                figures = skill_figures(data[torch.tensor(worlds)], control_dt=base.control_dt,
                                         angvel_clip=base.config.angvel_clip)  # fmt: skip
                 rows.append({"skill": skill.name, "split": set_name, "axis": AXIS_NAMES[axis], "object": name,
                              **figures})
-        return rows, rollout
+        paths = [rec.write(Path(video_dir) / f"skill_{skill.name}_{AXIS_NAMES[a]}.mp4")
+                 for rec, a in zip(recorders, axes, strict=True)] if recorders else []
+        return rows, paths
     finally:
+        for recorder in recorders:
+            recorder.close()
         env.close()
 
 
@@ -351,45 +340,3 @@ def plot_skill_speeds(plt, rows: list[dict], path: Path) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-
-
-def write_skill_gif(plt, rollout: Rollout, axes: Sequence[int], path: Path, cfg: SkillVideoConfig) -> Path:
-    """One panel per commanded axis: the object's frame axes (x red, y green, z blue), the
-    commanded axis (black, through the object, dot at its + end) and the fingertips."""
-    from matplotlib.animation import PillowWriter
-
-    cols = min(len(axes), 3)
-    rows = -(-len(axes) // cols)
-    fig = plt.figure(figsize=(cfg.size * cols, cfg.size * rows))
-    panels = [fig.add_subplot(rows, cols, i + 1, projection="3d") for i in range(len(axes))]
-    centres = rollout.video_pos[:, 0]
-    writer = PillowWriter(fps=cfg.fps)
-    try:
-        with writer.saving(fig, str(path), dpi=cfg.dpi):
-            for t in range(rollout.video_pos.shape[1]):
-                for i, (ax, axis) in enumerate(zip(panels, axes, strict=True)):
-                    _draw_skill_frame(ax, rollout, i, t, axis, centres[i], cfg)
-                writer.grab_frame()
-    finally:
-        plt.close(fig)
-    return path
-
-
-def _draw_skill_frame(ax, rollout: Rollout, i: int, t: int, axis: int, centre: torch.Tensor,
-                      cfg: SkillVideoConfig) -> None:
-    ax.cla()
-    pos = rollout.video_pos[i, t]
-    _draw_axes(ax, pos, rollout.video_quat[i, t], cfg.axis_length, linewidth=2.5)
-    k = AXES[axis]
-    ends = torch.stack([pos - 1.5 * cfg.axis_length * k, pos + 1.5 * cfg.axis_length * k])
-    ax.plot(*ends.T.tolist(), color="black", linewidth=1.0)
-    ax.scatter(*ends[1:].T.tolist(), color="black", s=10)
-    tips = rollout.video_tips[i, t]
-    ax.scatter(tips[:, 0], tips[:, 1], tips[:, 2], color="dimgray", s=12)
-    r = cfg.view_radius
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre.tolist(), strict=True):
-        setter(c - r, c + r)
-    ax.set_xticks([]), ax.set_yticks([]), ax.set_zticks([])
-    state = "held" if bool(rollout.video_in_episode[i, t]) else "episode over"
-    ax.set_title(f"{AXIS_NAMES[axis]}: step {t} ({state})", fontsize=8)
-

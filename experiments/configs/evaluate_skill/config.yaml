@@ -27,14 +27,9 @@ student:
   options:                    # the untrained student's StudentConfig
     history_steps: 30
 
-video:                        # skill_<skill>.gif: one panel per axis (stages/skill_eval.py)
-  enabled: true
+video:                        # skill_<skill>_<axis>.mp4, rendered (stages/skill_eval.py SkillVideoConfig)
+  enabled: true               # needs an OpenGL backend for MuJoCo (EGL or OSMesa)
   steps: 60
-  fps: 10
-  dpi: 80
-  size: 3.0                   # inches per panel
-  axis_length: 0.04           # m
-  view_radius: 0.08           # m, half-width of each panel's cube
 
 env:                          # the rotation env; num_worlds, depth and scene.objects are set per run
   episode_length: ${episode_length}

@@ -1,6 +1,6 @@
 # @package _global_
 # CPU smoke: untrained random teacher and student, 10-step episodes, one episode per (axis,
-# variant), two or three objects per set, a 4-frame GIF per skill.
+# variant), two objects per set, a small 4-frame video per skill and axis.
 device: cpu
 episode_length: 10
 episodes_per_variant: 1
@@ -18,4 +18,5 @@ student:
     head_hidden: [32]
 video:
   steps: 4
-  dpi: 40
+  width: 96
+  height: 72
