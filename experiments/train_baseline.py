@@ -1,4 +1,4 @@
-"""The from-scratch baseline: flat PPO on the reorientation env.
+"""The from-scratch baseline: flat PPO on the reorientation env (goal reward plus HORA's penalties).
 
     python experiments/train_baseline.py                 # smoke
     python experiments/train_baseline.py preset=full

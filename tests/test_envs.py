@@ -313,3 +313,32 @@ def test_reaching_the_goal_ends_the_episode_and_a_dropped_object_at_its_goal_is_
     env._goal[0] = env.sim.object_pose()[1][0]
     out = env.step(td.set("action", torch.zeros(N, 16)))["next"]
     assert out["success"][0, 0] and not out["done"][0, 0]
+
+
+HORA_WEIGHTS = dict(w_linvel=0.3, w_pose=0.3, w_torque=0.1, w_work=2.0)
+
+
+def test_reorient_penalties_are_horas_terms_and_off_by_default():
+    env = ReorientEnv(ReorientConfig(num_worlds=N, scene=SCENE, joint_noise=0.0, terminate_on_success=False,
+                                     **HORA_WEIGHTS))  # fmt: skip
+    start = env.reset()
+    td = start.clone()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(3):
+        td = env.step(td.set("action", 2 * torch.rand(N, 16, generator=gen) - 1))["next"]
+        info = td["info"]
+        total = sum(info[k] for k in env._reward_terms)
+        torch.testing.assert_close(total, td["reward"])
+        lin, _ = env.sim.object_velocity()
+        torch.testing.assert_close(info["linvel_penalty"][:, 0], -0.3 * lin.abs().sum(-1))
+        pose = ((td["joint_pos"] - start["joint_pos"]) ** 2).sum(-1)  # joint_noise=0: the true q
+        torch.testing.assert_close(info["pose_penalty"][:, 0], -0.3 * pose)
+        torch.testing.assert_close(info["torque_penalty"], -0.1 * info["torque_sq"])
+        torch.testing.assert_close(info["work_penalty"], -2.0 * info["power_sq"])
+        assert (info["torque_penalty"] < 0).all() and (info["pose_penalty"] < 0).all()
+    plain = ReorientEnv(ReorientConfig(num_worlds=N, scene=SCENE)).rollout(2, break_when_any_done=False)["next"]
+    for k in ("linvel_penalty", "pose_penalty", "torque_penalty", "work_penalty"):
+        assert (plain["info", k] == 0).all(), k
+    torch.testing.assert_close(plain["reward"], plain["info", "distance_reward"] + plain["info", "success_bonus"])
+    with pytest.raises(ValueError, match="w_pose"):
+        ReorientConfig(w_pose=-0.3)

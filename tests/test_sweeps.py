@@ -78,3 +78,18 @@ def test_the_reorientation_stages_end_episodes_at_success():
     for stage in ("train_planner", "train_baseline", "train_estimator", "evaluate"):
         with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / stage), version_base="1.3"):
             assert compose("config").env.terminate_on_success is True, stage
+
+
+def test_the_baseline_trains_with_horas_penalties_and_the_planner_without():
+    from dexhier.envs.metrics import PENALTY_WEIGHTS
+    from dexhier.envs.rotation import RotationConfig
+    from dexhier.objectives.env_factory import make_env_config
+
+    def weights(stage: str) -> dict:
+        with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / stage), version_base="1.3"):
+            env = make_env_config("reorient", compose("config", overrides=["preset=full"]).env, device="cpu", seed=0)
+        return {w: getattr(env, w) for w in PENALTY_WEIGHTS}
+
+    assert weights("train_baseline") == {w: getattr(RotationConfig(), w) for w in PENALTY_WEIGHTS}
+    assert weights("train_baseline") == {"w_linvel": 0.3, "w_pose": 0.3, "w_torque": 0.1, "w_work": 2.0}
+    assert set(weights("train_planner").values()) == {0.0}

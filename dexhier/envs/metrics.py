@@ -11,6 +11,9 @@ means, Work and LinVel ×10):
 
 Plus the two quantities HORA's reward penalises, from the same substeps:
 ``torque_sq`` = ‖τ‖² and ``power_sq`` = (τ · q̇)².
+
+:func:`penalty_terms` weighs HORA's four penalties for a task's reward (the rotation skill's,
+and the reorientation env's where its weights are set): one definition for both envs.
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ import torch
 from dexhier.envs.sim import BatchedSim
 
 METRIC_NAMES = ("torque", "work", "dof_acc", "dof_vel", "lin_vel", "torque_sq", "power_sq")
+# HORA's penalty terms (reported under ("info", name)) and the config fields that weigh them.
+PENALTY_TERMS = ("linvel_penalty", "pose_penalty", "torque_penalty", "work_penalty")
+PENALTY_WEIGHTS = ("w_linvel", "w_pose", "w_torque", "w_work")
 
 
 class SubstepMetrics:
@@ -67,3 +73,19 @@ class SubstepMetrics:
 
     def as_dict(self) -> dict[str, torch.Tensor]:
         return {name: self.values[:, i] for i, name in enumerate(METRIC_NAMES)}
+
+
+def penalty_terms(config, sim: BatchedSim, metrics: SubstepMetrics, init_joint_pos: torch.Tensor) -> list[torch.Tensor]:
+    """HORA's penalties, weighted and negated, in :data:`PENALTY_TERMS` order (``[N]`` each):
+
+        −w_linvel‖v_obj‖₁, −w_pose‖q − q_init‖², −w_torque‖τ‖², −w_work(τ·q̇)²
+
+    ``config`` carries the :data:`PENALTY_WEIGHTS` fields; ``metrics`` has finished this step
+    (its τ terms are substep means); ``init_joint_pos`` ``[N, 16]`` is the episode's start pose.
+    """
+    w_linvel, w_pose, w_torque, w_work = (getattr(config, name) for name in PENALTY_WEIGHTS)
+    lin, _ = sim.object_velocity()
+    m = metrics.as_dict()
+    q = sim.data.qpos[:, :16]
+    return [-w_linvel * lin.abs().sum(-1), -w_pose * ((q - init_joint_pos) ** 2).sum(-1),
+            -w_torque * m["torque_sq"], -w_work * m["power_sq"]]

@@ -7,7 +7,11 @@ the paper's protocols):
 - ``"single"``: one of ±x, ±y, ±z by π/2 or π;
 - ``"multi"``:  two different canonical axes, π/2 each, composed.
 
-Reward r = 1 / (d + ε) + λ_s·1(success), d the rotation distance (rad) to the goal; success
+Reward r = 1 / (d + ε) + λ_s·1(success) + HORA's penalties, d the rotation distance (rad) to
+the goal. The penalties are the rotation skill's (``dexhier.envs.metrics.penalty_terms``:
+−w_linvel‖v_obj‖₁ − w_pose‖q − q_init‖² − w_torque‖τ‖² − w_work(τ·q̇)²), weights 0 by default:
+the planner acts through the skill, which brings its smoothness; the from-scratch baseline sets
+them (the paper trains it with "similar reward and penalty terms"). Success
 when d < ``success_threshold`` (not on a step whose physics faulted or whose object fell out of
 the hand). Reaching the goal ends the episode (``terminate_on_success``, a termination: no
 value is bootstrapped past it), so an episode ends by success, by a drop or at its length;
@@ -36,6 +40,7 @@ from torchrl.data import Unbounded
 
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
+from dexhier.envs.metrics import PENALTY_TERMS, PENALTY_WEIGHTS, penalty_terms
 from dexhier.envs.rotation import AXES
 from dexhier.modules.rotations import (
     axis_angle_to_quat,
@@ -57,6 +62,8 @@ class ReorientConfig(InHandConfig):
         success_threshold: rotation distance counted as success (rad).
         reward_eps: ε of 1 / (d + ε).
         success_bonus: λ_s.
+        w_linvel / w_pose / w_torque / w_work: weights of HORA's penalties (≥ 0; 0 leaves a
+            term out of the reward, it is still reported, as 0).
         terminate_on_success: end the episode (terminated) when the goal is reached, as the
             paper's planner and baseline train and are evaluated; off, an episode runs its
             whole length and may leave the goal again.
@@ -69,9 +76,16 @@ class ReorientConfig(InHandConfig):
     reward_eps: float = 0.1
     success_bonus: float = 10.0
     terminate_on_success: bool = True
+    w_linvel: float = 0.0
+    w_pose: float = 0.0
+    w_torque: float = 0.0
+    w_work: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        negative = {name: getattr(self, name) for name in PENALTY_WEIGHTS if getattr(self, name) < 0}
+        if negative:
+            raise ValueError(f"ReorientConfig penalty weights must be >= 0 (a penalty is subtracted), got {negative}")
         if self.goal not in GOAL_PROTOCOLS:
             raise ValueError(f"ReorientConfig.goal must be one of {GOAL_PROTOCOLS}, got {self.goal!r}")
         if not 0 < self.success_threshold < math.pi:
@@ -112,11 +126,12 @@ class ReorientEnv(InHandEnv):
 
     Extra keys (batch ``[N]``): ``goal_quat`` (4, wxyz), ``goal_distance`` (1, rad, ground
     truth), ``goal_reached`` (1, bool: ``success`` at some step of this episode so far, so at
-    an episode's last step it is the paper's per-episode success) and
-    ``("info", "distance_reward")``, ``("info", "success_bonus")``.
+    an episode's last step it is the paper's per-episode success) and, weighted, the reward
+    terms ``("info", "distance_reward")``, ``("info", "success_bonus")``, ``("info",
+    "linvel_penalty")``, ``"pose_penalty"``, ``"torque_penalty"``, ``"work_penalty"``.
     """
 
-    _reward_terms = ("distance_reward", "success_bonus")
+    _reward_terms = ("distance_reward", "success_bonus", *PENALTY_TERMS)
 
     def __init__(self, config: ReorientConfig | None = None) -> None:
         cfg = config or ReorientConfig()
@@ -150,7 +165,8 @@ class ReorientEnv(InHandEnv):
         success = (self._distance < cfg.success_threshold) & ~self._faults & ~self._terminated
         self._success.copy_(success)
         self._reached.logical_or_(success)
-        terms = torch.stack([1.0 / (self._distance + cfg.reward_eps), cfg.success_bonus * success.float()], -1)
+        terms = torch.stack([1.0 / (self._distance + cfg.reward_eps), cfg.success_bonus * success.float(),
+                             *penalty_terms(cfg, self.sim, self.metrics, self._init_qpos[:, :16])], -1)
         self._terms.copy_(terms)
         self._reward.copy_(terms.sum(-1))
         if cfg.terminate_on_success:

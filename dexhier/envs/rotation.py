@@ -4,7 +4,8 @@ Reward per control step, with ω the object's angular velocity (world), k the co
 
     r = 1.0·clip(ω·k, −0.5, 0.5) − 0.3‖v_obj‖₁ − 0.3‖q − q_init‖² − 0.1‖τ‖² − 2.0(τ·q̇)²
 
-(τ terms averaged over the substeps). Each term, already weighted, is reported under
+(τ terms averaged over the substeps; the penalties are ``dexhier.envs.metrics.penalty_terms``,
+shared with the reorientation env). Each term, already weighted, is reported under
 ``("info", name)``. The axis is one of ±x, ±y, ±z, fixed for the episode: drawn at reset from
 ``RotationConfig.axes``, or commanded by the caller. Episodes last 400 steps and terminate
 when the object leaves the hand.
@@ -37,6 +38,7 @@ from torchrl.data import Bounded, Categorical, Composite
 
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
+from dexhier.envs.metrics import PENALTY_TERMS, penalty_terms
 from dexhier.specs import real_box
 
 COMMANDED_AXIS = "commanded_axis_id"  # reset input: the caller's axis per world
@@ -80,7 +82,7 @@ class RotationEnv(InHandEnv):
     ``commanded_axis_id`` (long, state; see the module docstring).
     """
 
-    _reward_terms = ("rotate_reward", "linvel_penalty", "pose_penalty", "torque_penalty", "work_penalty")
+    _reward_terms = ("rotate_reward", *PENALTY_TERMS)
 
     def __init__(self, config: RotationConfig | None = None) -> None:
         cfg = config or RotationConfig()
@@ -129,16 +131,12 @@ class RotationEnv(InHandEnv):
         self._axis_id.copy_(torch.where(mask, chosen, self._axis_id))
 
     def _task_step(self) -> None:
-        cfg, m = self.config, self.metrics.as_dict()
-        lin, ang = self.sim.object_velocity()
+        cfg = self.config
+        _, ang = self.sim.object_velocity()
         axis = self._axes[self._axis_id]
-        q = self.sim.data.qpos[:, :16]
         terms = torch.stack([
             cfg.w_rotate * (ang * axis).sum(-1).clamp(-cfg.angvel_clip, cfg.angvel_clip),
-            -cfg.w_linvel * lin.abs().sum(-1),
-            -cfg.w_pose * ((q - self._init_qpos[:, :16]) ** 2).sum(-1),
-            -cfg.w_torque * m["torque_sq"],
-            -cfg.w_work * m["power_sq"],
+            *penalty_terms(cfg, self.sim, self.metrics, self._init_qpos[:, :16]),
         ], dim=-1)
         self._terms.copy_(terms)
         self._reward.copy_(terms.sum(-1))

@@ -1,5 +1,9 @@
 """The from-scratch baseline: one flat PPO policy on the reorientation env (no skill).
 
+Its reward is the goal reward plus the rotation skill's penalty terms (``env.w_linvel``,
+``w_pose``, ``w_torque``, ``w_work``: the paper trains it with "similar reward and penalty
+terms"; the planner's env leaves them 0, its skill brings the smoothness).
+
 Config sections: ``env``, ``model.baseline`` (``FromScratchConfig`` fields, ``depth`` omitted),
 ``ppo``. Saved modules: ``actor``, ``critic``; ``extra["baseline_spec"]``.
 """

@@ -1,4 +1,4 @@
-# The from-scratch baseline: flat PPO on the reorientation env.
+# The from-scratch baseline: flat PPO on the reorientation env, goal reward plus HORA's penalties.
 defaults:
   - _self_
   - preset: smoke
@@ -36,6 +36,13 @@ env:
   reward_eps: 0.1
   success_bonus: 10.0       # lambda_s
   terminate_on_success: true   # reaching the goal ends the episode
+  # HORA's penalties beside the goal reward (the paper: "similar reward and penalty terms"),
+  # -w_linvel|v_obj|_1 - w_pose|q - q_init|^2 - w_torque|tau|^2 - w_work(tau.qdot)^2. These are
+  # HORA's weights, the tried starting values: nobody has tuned them for reorientation yet.
+  w_linvel: 0.3
+  w_pose: 0.3
+  w_torque: 0.1
+  w_work: 2.0
   depth: false
   # depth_noise, depth_renderer (its camera too): nested options over the env's defaults,
   # e.g. +env.depth_noise.gaussian_std=0.005 +env.depth_renderer.camera.pos_std=0.0
