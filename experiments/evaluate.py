@@ -8,7 +8,10 @@ rollout.gif and curve_<key>.png under ``out_dir``.
 
     python experiments/evaluate.py                                          # smoke (untrained)
     python experiments/evaluate.py preset=full planner_checkpoint=runs/train_planner/seed0/latest.pt \
-        estimator_checkpoint=runs/train_estimator/seed0/latest.pt baseline_checkpoint=runs/train_baseline/seed0/latest.pt
+        estimator_checkpoint=runs/train_estimator/seed0/latest.pt baseline_checkpoint=runs/train_baseline/seed0/latest.pt \
+        baseline_estimator_checkpoint=runs/train_estimator_baseline/seed0/latest.pt
+
+A contender whose checkpoint is not given is left out and listed as missing under the table.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from tqdm.auto import tqdm
 from dexhier.objectives.config_utils import dataclass_from, plain
 
 
-def _table(cfg: DictConfig, contenders, out: Path) -> None:
+def _table(cfg: DictConfig, contenders, missing: dict[str, str], out: Path) -> None:
     chosen = select(contenders, list(cfg.contenders), purpose="table")
     rows = []
     for protocol in cfg.protocols:
@@ -38,7 +41,8 @@ def _table(cfg: DictConfig, contenders, out: Path) -> None:
         for contender in tqdm(chosen, desc=f"table {protocol}", disable=not cfg.progress):
             figures = contender.evaluate(opts)
             rows.append({"policy": figures.pop("policy"), "protocol": protocol, "state": figures.pop("state"), **figures})
-    csv_path, md_path = write_table(rows, out)
+    absent = {name: why for name, why in missing.items() if name in cfg.contenders}
+    csv_path, md_path = write_table(rows, out, missing=absent)
     stages_path = write_stage_table(rows, out)
     print(md_path.read_text())
     print(stages_path.read_text())
@@ -62,8 +66,8 @@ def main(cfg: DictConfig) -> None:
     quiet_warp()
     device, out = check_device(str(cfg.device)), Path(cfg.out_dir)
     torch.manual_seed(int(cfg.seed))
-    contenders = build_contenders(cfg, device)
-    _table(cfg, contenders, out)
+    contenders, missing = build_contenders(cfg, device)
+    _table(cfg, contenders, missing, out)
     plt = pyplot(str(cfg.plots).lower())
     run_sweeps(sweeps_config(cfg.sweeps), contenders, plain(cfg.env), episodes=int(cfg.episodes), out_dir=out, plt=plt)
     _video(cfg, contenders, out, plt, device)

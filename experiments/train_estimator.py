@@ -1,7 +1,10 @@
-"""Stage 2: train the state estimator on rollouts of the planner driven by its own estimates.
+"""Stage 2: train the state estimator on rollouts of the policy driven by its own estimates:
+the hierarchy's (reads the skill's z), or the from-scratch baseline's own (no z).
 
     python experiments/train_estimator.py                        # smoke (untrained upstream networks)
     python experiments/train_estimator.py preset=full planner_checkpoint=runs/train_planner/seed0/latest.pt
+    python experiments/train_estimator.py preset=full planner_checkpoint=null \
+        baseline_checkpoint=runs/train_baseline/seed0 out_dir=runs/train_estimator_baseline/seed0
 """
 
 from __future__ import annotations

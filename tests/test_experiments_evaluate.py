@@ -218,14 +218,18 @@ def test_planner_state_heuristic_reads_the_selected_state():
     assert torch.equal(out["object_quat_obs"], td["object_quat_obs"])  # the env's observation is untouched
 
 
+def _no_z_estimator(k: int = 6) -> StateEstimator:
+    return StateEstimator(EstimatorConfig(pose_history=k, d_model=8, num_heads=2, num_layers=1, ff_dim=16,
+                                          use_skill_feedback=False))  # fmt: skip
+
+
 def test_estimate_fed_actor_swaps_the_pose_history_for_the_estimate():
     torch.manual_seed(0)
     b, k = 3, 6
     net_cfg = FromScratchConfig(history_steps=k, use_depth=False, hidden=(16,))
     actor = make_from_scratch_actor(net_cfg).eval()
-    with pytest.warns(UserWarning, match="zero skill feedback"):
-        fed = EstimateFedActor(StateEstimator(EstimatorConfig(pose_history=k, d_model=8, num_heads=2, num_layers=1,
-                                                              ff_dim=16)), actor, history_steps=k, latent_dim=8)  # fmt: skip
+    fed = EstimateFedActor(_no_z_estimator(k), actor, history_steps=k)
+    assert ("skill", "z") not in fed.in_keys and ("skill", "z") not in fed.out_keys
     noisy_quat = _pose_history(b, k, 0.7)
     td = TensorDict({"joint_pos": torch.zeros(b, 16), "joint_target": torch.zeros(b, 16),
                      "object_pos_obs": torch.full((b, 3), 0.01), "object_quat_obs": _pose_history(b, 1, 0.1)[:, 0],
@@ -247,5 +251,87 @@ def test_estimate_fed_actor_swaps_the_pose_history_for_the_estimate():
     assert torch.allclose(out["action"], expected) and not torch.allclose(out["action"], noisy_action)
     assert torch.equal(out["history", "object_quat_obs"], noisy_quat)  # the env's history is untouched
     assert ("next", "estimate", "features") in out.keys(include_nested=True)
+    assert out["next", "estimate", "features"].shape[-1] == 3 * 16 + 9  # f_t without z
     with pytest.raises(ValueError, match="pose history"):
-        EstimateFedActor(StateEstimator(EstimatorConfig(pose_history=2)), actor, history_steps=k, latent_dim=8)
+        EstimateFedActor(_no_z_estimator(2), actor, history_steps=k)
+    with pytest.raises(ValueError, match="reads the skill's z"):  # the hierarchy's estimator is no stand-in
+        EstimateFedActor(StateEstimator(EstimatorConfig(d_model=8, num_heads=2, num_layers=1, ff_dim=16)), actor,
+                         history_steps=k)  # fmt: skip
+
+
+def _stage_cfg(stage: str, out: Path, *overrides: str):
+    with initialize_config_dir(config_dir=str(EXPERIMENTS / "configs" / stage), version_base="1.3"):
+        return compose("config", overrides=[f"out_dir={out}", "logger=csv", "progress=false", *overrides])
+
+
+@pytest.fixture(scope="module")
+def baseline_runs(tmp_path_factory) -> Path:
+    """A smoke baseline and its own estimator, trained on its rollouts (train_estimator baseline_checkpoint=)."""
+    from stages.baseline import build_baseline_stage
+    from stages.estimator import build_estimator_stage
+    from stages.runner import run_stage
+
+    runs = tmp_path_factory.mktemp("baseline_runs")
+    run_stage(_stage_cfg("train_baseline", runs / "baseline"), build_baseline_stage)
+    run_stage(_stage_cfg("train_estimator", runs / "estimator", f"baseline_checkpoint={runs / 'baseline'}"),
+              build_estimator_stage)  # fmt: skip
+    return runs
+
+
+def test_the_baselines_estimator_trains_on_its_rollouts_without_z(baseline_runs):
+    state = torch.load(baseline_runs / "estimator" / "latest.pt", weights_only=True)
+    assert set(state["modules"]) == {"estimator", "actor"}
+    assert state["extra"]["estimator_spec"]["use_skill_feedback"] is False
+    base = torch.load(baseline_runs / "baseline" / "latest.pt", weights_only=True)
+    assert all(torch.equal(v, base["modules"]["actor"][k]) for k, v in state["modules"]["actor"].items())  # frozen
+    row = state["curve"][-1]
+    assert row["loss_pose"] >= 0 and 0 <= row["diverged"] <= 1
+
+
+def test_evaluate_takes_the_baselines_own_estimator_and_lists_it_missing_otherwise(baseline_runs, tmp_path):
+    from stages.contenders import _baseline_estimator
+    from stages.estimator import estimator_config, load_baseline
+
+    from dexhier.objectives.checkpoint import save_checkpoint
+
+    cpu = torch.device("cpu")
+    actor, _, _ = load_baseline(str(baseline_runs / "baseline"), cpu)
+    given = _compose("allow_untrained=false", f"baseline_estimator_checkpoint={baseline_runs / 'estimator'}")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the estimator was trained on this very baseline: no warning
+        est = _baseline_estimator(given, cpu, actor)
+    assert not est.config.use_skill_feedback
+    other = make_from_scratch_actor(load_baseline(str(baseline_runs / "baseline"), cpu)[1])
+    with pytest.warns(UserWarning, match="another baseline"):
+        _baseline_estimator(given, cpu, other)
+    with pytest.warns(UserWarning, match="NO baseline stage-2"):
+        assert _baseline_estimator(_compose("allow_untrained=false"), cpu, actor) is None
+    # a hierarchy's estimator (reads z) is refused
+    hier = StateEstimator(EstimatorConfig())
+    save_checkpoint({"iteration": 1, "frames": 1, "config": {"stage": "train_estimator"}, "git": "x",
+                     "modules": {"estimator": hier.state_dict(), "actor": actor.state_dict()},
+                     "extra": {"estimator_spec": {"use_skill_feedback": True}}}, tmp_path, iteration=1)  # fmt: skip
+    with pytest.raises(ValueError, match="hierarchy's estimator"):
+        _baseline_estimator(_compose(f"baseline_estimator_checkpoint={tmp_path}"), cpu, actor)
+    with pytest.raises(ValueError, match="no skill z"):
+        estimator_config({"use_skill_feedback": True}, skill_feedback=False)
+    assert estimator_config({"use_skill_feedback": None}, skill_feedback=True).use_skill_feedback
+
+
+def test_the_estimator_stage_takes_one_policy(tmp_path):
+    from stages.estimator import build_estimator_stage
+
+    with pytest.raises(ValueError, match="give one"):
+        build_estimator_stage(_stage_cfg("train_estimator", tmp_path, "planner_checkpoint=planner",
+                                         "baseline_checkpoint=baseline"), torch.device("cpu"))  # fmt: skip
+
+
+def test_missing_contenders_are_listed_under_the_table(tmp_path):
+    rows = [{"policy": "hierarchy", "protocol": "so3", "state": "noisy", "success": 0.5,
+             **dict.fromkeys(METRICS, 0.1)}]  # fmt: skip
+    from stages.evaluation import write_table
+
+    _, md = write_table(rows, tmp_path, missing={"baseline/estimate": "baseline_estimator_checkpoint"})
+    assert "Missing (not evaluated): baseline/estimate (needs baseline_estimator_checkpoint)" in md.read_text()

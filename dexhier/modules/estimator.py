@@ -15,7 +15,9 @@ Per step (batch ``[B]``, W = ``window``, K = ``pose_history``):
   updated state under ``("next", ...)``.
 
 ŝ enters f as position + 6-D rotation (9). The output is a correction of ŝ_{t-1}: position
-delta and a delta rotation, so an untrained estimator holds the last estimate.
+delta and a delta rotation, so an untrained estimator holds the last estimate. Without skill
+feedback (``use_skill_feedback=False``: the estimator of a flat policy, the from-scratch
+baseline, which has no skill) f has no z and ``("skill", "z")`` is not read.
 
 Example:
     >>> import torch
@@ -56,6 +58,7 @@ class EstimatorConfig:
         window: W, steps of f the transformer sees.
         pose_history: K, past estimates kept for the planner (its ``history_steps``, 6).
         d_model, num_heads, num_layers, ff_dim: transformer sizes.
+        use_skill_feedback: f_t ends with the skill's z_t (off for a policy without a skill).
     """
 
     num_joints: int = 16
@@ -66,6 +69,7 @@ class EstimatorConfig:
     num_heads: int = 4
     num_layers: int = 2
     ff_dim: int = 128
+    use_skill_feedback: bool = True
 
     def __post_init__(self):
         for name in ("num_joints", "latent_dim", "window", "pose_history", "d_model", "num_heads", "num_layers",
@@ -77,7 +81,7 @@ class EstimatorConfig:
 
     @property
     def feature_dim(self) -> int:
-        return 3 * self.num_joints + 9 + self.latent_dim
+        return 3 * self.num_joints + 9 + (self.latent_dim if self.use_skill_feedback else 0)
 
 
 class StateEstimator(TensorDictModuleBase):
@@ -90,8 +94,8 @@ class StateEstimator(TensorDictModuleBase):
     def __init__(self, config: EstimatorConfig):
         super().__init__()
         self.config = config
-        self.in_keys = [keys.JOINT_POS, keys.JOINT_TARGET, keys.SKILL_Z, FEATURE_WINDOW, POSE_HISTORY,
-                        keys.OBJECT_POS_OBS, keys.OBJECT_QUAT_OBS]  # fmt: skip
+        self.in_keys = [keys.JOINT_POS, keys.JOINT_TARGET, *([keys.SKILL_Z] if config.use_skill_feedback else []),
+                        FEATURE_WINDOW, POSE_HISTORY, keys.OBJECT_POS_OBS, keys.OBJECT_QUAT_OBS]  # fmt: skip
         self.out_keys = [keys.ESTIMATE_POS, keys.ESTIMATE_QUAT, keys.history_key(keys.ESTIMATE_POS),
                          keys.history_key(keys.ESTIMATE_QUAT), next_key(FEATURE_WINDOW), next_key(POSE_HISTORY)]  # fmt: skip
         self.encoder = SequenceEncoder(
@@ -116,8 +120,10 @@ class StateEstimator(TensorDictModuleBase):
         observed = torch.cat([tensordict.get(keys.OBJECT_POS_OBS), quat_normalize(tensordict.get(keys.OBJECT_QUAT_OBS))], -1)
         poses = read_window(tensordict, POSE_HISTORY, observed, cfg.pose_history)
         last = poses[:, -1]
-        f_t = torch.cat([theta, target, theta - target, last[..., :3], quat_to_rot6d(last[..., 3:]),
-                         tensordict.get(keys.SKILL_Z)], dim=-1)  # fmt: skip
+        parts = [theta, target, theta - target, last[..., :3], quat_to_rot6d(last[..., 3:])]
+        if cfg.use_skill_feedback:
+            parts.append(tensordict.get(keys.SKILL_Z))
+        f_t = torch.cat(parts, dim=-1)
         window = push_window(read_window(tensordict, FEATURE_WINDOW, f_t, cfg.window), f_t)
         pose = self.step(window, last)
         history = push_window(poses, pose)

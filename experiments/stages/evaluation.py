@@ -114,10 +114,13 @@ def evaluate_flat(actor, env_options, *, history_steps: int, uses_depth: bool, s
         env.close()
 
 
-def write_table(rows: list[dict], out_dir: Path, name: str = "results") -> tuple[Path, Path]:
+def write_table(rows: list[dict], out_dir: Path, name: str = "results", *,
+                missing: Mapping[str, str] | None = None) -> tuple[Path, Path]:  # fmt: skip
     """``<name>.csv`` and ``<name>.md`` (Work and LinVel ×10 in the markdown, as the paper).
 
     Rows carry ``policy``, ``protocol``, ``state`` (and ``level`` in sweeps) and the figures.
+    ``missing``: contenders left out (name → the option that would give them), listed under
+    the markdown table.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     cols = list(dict.fromkeys(k for r in rows for k in r))
@@ -132,6 +135,8 @@ def write_table(rows: list[dict], out_dir: Path, name: str = "results") -> tuple
         lines.append("| " + " | ".join([*(str(r.get(k, "")) for k in keys), f"{100 * r['success']:.2f}",
                                         f"{r['torque']:.3f}", f"{10 * r['work']:.3f}", f"{r['dof_acc']:.3f}",
                                         f"{r['dof_vel']:.3f}", f"{10 * r['lin_vel']:.3f}"]) + " |")  # fmt: skip
+    if missing:
+        lines += ["", "Missing (not evaluated): " + ", ".join(f"{n} (needs {why})" for n, why in missing.items())]
     md = out_dir / f"{name}.md"
     md.write_text("\n".join(lines) + "\n")
     return out_dir / f"{name}.csv", md

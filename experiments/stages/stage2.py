@@ -4,14 +4,13 @@
   hierarchy's ``PlannerStateSource`` selected (the last step of ``("history", "planner_state",
   "object_quat")``): the noisy pose in stage 1, the estimator's output in stage 2.
 * :class:`EstimateFedActor` runs a ``StateEstimator`` before a flat actor (the from-scratch
-  baseline) and hands the actor the estimated pose histories in place of the noisy ones.
+  baseline) and hands the actor the estimated pose histories in place of the noisy ones. The
+  estimator is the baseline's own (no skill feedback: a flat policy has no z), trained on the
+  baseline's rollouts by ``train_estimator.py baseline_checkpoint=...``.
 """
 
 from __future__ import annotations
 
-import warnings
-
-import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.transforms import TensorDictPrimer
@@ -55,36 +54,33 @@ class PlannerStateHeuristic(TensorDictModuleBase):
 class EstimateFedActor(TensorDictModuleBase):
     """A flat actor that reads the estimator's pose histories instead of the noisy ones.
 
-    Per step: ``("skill", "z")`` is set to zeros (a flat policy has no skill, so the
-    estimator gets no skill feedback — it was trained with it, so expect it to be worse than
-    in the hierarchy; a warning says so at construction), the estimator writes its outputs and
-    its ``("next", ...)`` state, and the actor runs on a view of the TensorDict in which
-    ``("history", "object_pos_obs" / "object_quat_obs")`` hold ``("history", "estimate",
-    "object_pos" / "object_quat")``. The actor's outputs (``"action"``, …) are copied back.
+    Per step the estimator writes its outputs and its ``("next", ...)`` state, and the actor
+    runs on a view of the TensorDict in which ``("history", "object_pos_obs" /
+    "object_quat_obs")`` hold ``("history", "estimate", "object_pos" / "object_quat")``. The
+    actor's outputs (``"action"``, …) are copied back.
 
     Args:
-        estimator: the trained ``StateEstimator``.
+        estimator: a ``StateEstimator`` without skill feedback (``use_skill_feedback=False``);
+            one that reads the skill's z is refused: a flat policy has none to give it.
         actor: the flat actor (``make_from_scratch_actor``), reading K ≤ the estimator's
             ``pose_history`` steps of pose history.
         history_steps: K, the actor's history length.
-        latent_dim: width of the (zero) skill feedback.
     """
 
-    def __init__(self, estimator: StateEstimator, actor: TensorDictModuleBase, *, history_steps: int,
-                 latent_dim: int) -> None:
+    def __init__(self, estimator: StateEstimator, actor: TensorDictModuleBase, *, history_steps: int) -> None:
         super().__init__()
+        if estimator.config.use_skill_feedback:
+            raise ValueError("this estimator reads the skill's z, which a flat policy does not have: train the "
+                             "baseline's own estimator (train_estimator.py planner_checkpoint=null "
+                             "baseline_checkpoint=<train_baseline checkpoint>)")
         if history_steps > estimator.config.pose_history:
             raise ValueError(f"the actor reads {history_steps} steps of pose history but the estimator keeps "
                              f"{estimator.config.pose_history} (model.estimator.pose_history)")
-        warnings.warn("stage-2 baseline: the estimator gets zero skill feedback z (the baseline has no skill); "
-                      "its estimates are worse than inside the hierarchy", stacklevel=2)
-        self.estimator, self.actor, self.latent_dim = estimator, actor, latent_dim
-        self.in_keys = list(dict.fromkeys([*(k for k in estimator.in_keys if k != keys.SKILL_Z), *actor.in_keys]))
-        self.out_keys = list(dict.fromkeys([keys.SKILL_Z, *estimator.out_keys, *actor.out_keys]))
+        self.estimator, self.actor = estimator, actor
+        self.in_keys = list(dict.fromkeys([*estimator.in_keys, *actor.in_keys]))
+        self.out_keys = list(dict.fromkeys([*estimator.out_keys, *actor.out_keys]))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        ref = tensordict.get(keys.JOINT_POS)
-        tensordict.set(keys.SKILL_Z, torch.zeros(*ref.shape[:-1], self.latent_dim, dtype=ref.dtype, device=ref.device))
         self.estimator(tensordict)
         view = tensordict.select(*self.actor.in_keys, strict=False)
         for obs_key, est_key in ESTIMATE_FOR_OBS.items():

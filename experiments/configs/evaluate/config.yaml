@@ -10,6 +10,7 @@ out_dir: runs/evaluate
 planner_checkpoint: null
 estimator_checkpoint: null
 baseline_checkpoint: null     # null: no baseline rows (unless allow_untrained)
+baseline_estimator_checkpoint: null   # the baseline's own estimator (train_estimator baseline_checkpoint=...); null: no baseline/estimate row
 allow_untrained: false        # smoke only: untrained networks
 episodes: 64                  # episodes (= worlds) per row
 episode_length: 400
@@ -21,7 +22,7 @@ contenders:                   # table rows, <policy>/<state>: stage 1 (noisy) an
   - heuristic/noisy
   - heuristic/estimate        # the heuristic planner on the estimator's pose
   - baseline/noisy
-  - baseline/estimate         # the baseline fed the estimate (no skill feedback z: zeros)
+  - baseline/estimate         # the baseline fed its own estimator's pose (baseline_estimator_checkpoint)
 plots: auto                   # auto (if matplotlib) | true | false (also turns the GIF off)
 
 sweeps:                       # robustness sweeps (stages/sweeps.py): sweep_<name>.csv/.md/.png
@@ -101,6 +102,7 @@ model:
     axis_entropy_coeff: 0.01
     residual_entropy_coeff: 0.0
   estimator:
+    use_skill_feedback: null   # null: follows the policy (the hierarchy's z; none for the baseline)
     window: 16
     pose_history: 6
     d_model: 64

@@ -1,4 +1,5 @@
-# Stage 2: state estimator on rollouts of the planner driven by the estimates.
+# Stage 2: state estimator on rollouts of the policy driven by the estimates: the hierarchy
+# (planner_checkpoint) or, for the baseline's own estimator (no skill z), the baseline (baseline_checkpoint).
 defaults:
   - _self_
   - preset: smoke
@@ -52,7 +53,8 @@ env:
     push_prob: 0.25
     push_scale: 2.0
 
-planner_checkpoint: null   # train_planner checkpoint (required in full)
+planner_checkpoint: null   # train_planner checkpoint (required in full) ...
+baseline_checkpoint: null  # ... or a train_baseline checkpoint (then planner_checkpoint=null): the baseline's estimator
 allow_untrained: false     # smoke only: untrained planner + skill from the options below
 skill:
   kind: student             # kind of the untrained skill (teacher | student)
@@ -72,6 +74,7 @@ model:
     axis_entropy_coeff: 0.01
     residual_entropy_coeff: 0.0
   estimator:
+    use_skill_feedback: null   # null: follows the policy (the hierarchy's z; none for the baseline)
     window: 16
     pose_history: 6
     d_model: 64
