@@ -41,9 +41,20 @@ def runs(tmp_path_factory):
     return tmp_path_factory.mktemp("runs")
 
 
+def _has_gl() -> bool:
+    from dexhier.render.video import select_gl_backend
+
+    try:
+        select_gl_backend()
+    except RuntimeError:
+        return False
+    return True
+
+
 def test_teacher_smoke_logs_rewards_and_checkpoints(runs):
     out = runs / "teacher"
-    result = run_stage(_cfg("train_skill_teacher", out), build_teacher_stage)
+    video = ["video_every=2", "video_steps=3"] if _has_gl() else []  # a rendered rollout at iteration 2
+    result = run_stage(_cfg("train_skill_teacher", out, *video), build_teacher_stage)
     assert result.iterations == 3 and not result.stopped_early
     row = result.curve[-1]
     for key in ("reward", "info/rotate_reward", "info/sim_faults", "loss_objective", "loss_critic", "frames_per_s"):
@@ -52,6 +63,10 @@ def test_teacher_smoke_logs_rewards_and_checkpoints(runs):
     assert state["iteration"] == 3 and state["git"] and state["config"]["stage"] == "train_skill_teacher"
     assert state["extra"]["skill_spec"]["kind"] == "teacher"
     assert (out / "curve.csv").exists() and (out / "csv").is_dir()
+    if video:
+        videos = list(out.glob("csv/*/videos/rollout_*"))
+        assert len(videos) == 1, videos
+        assert torch.load(videos[0]).shape[:3] == (1, 3, 3)  # [1, frames, RGB, H, W]
 
 
 def test_a_fresh_run_refuses_a_used_folder_and_a_misfit_resume_names_the_changed_keys(runs):

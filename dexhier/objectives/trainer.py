@@ -37,7 +37,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
 from dexhier.objectives.checkpoint import (
@@ -82,6 +82,8 @@ class StageParts:
         metrics: batch → logged statistics (default :func:`batch_metrics`).
         extra: plain data stored in every checkpoint (e.g. the network specs later stages
             rebuild the modules from).
+        video_env: builds a small env like ``env`` (its world 0 is filmed) for the rollout
+            videos of ``LoopConfig.video_every``; built on the first video, then kept.
     """
 
     env: EnvBase
@@ -90,6 +92,7 @@ class StageParts:
     modules: dict[str, nn.Module]
     metrics: Callable[[TensorDictBase], dict[str, torch.Tensor]] = batch_metrics
     extra: dict = field(default_factory=dict)
+    video_env: Callable[[], EnvBase] | None = None
 
 
 @dataclass
@@ -109,6 +112,10 @@ class LoopConfig:
         exploration: "random" (sample) or "deterministic" (mode) actions during collection.
         progress: show a tqdm bar.
         keep_checkpoints: keep ``ckpt_<it>.pt`` files besides ``latest.pt``.
+        video_every: every this many iterations, log a rendered video of the policy
+            (deterministic, ``video_steps`` control steps of ``StageParts.video_env``'s world 0)
+            to the logger; 0 turns it off. Needs an OpenGL backend (``dexhier.render.video``).
+        video_steps: control steps per video.
         crash_after_iteration: testing aid: hard-exit (``os._exit``, like a kill) right after
             finishing this iteration, without a final checkpoint.
         exact_resume: reset the env at every segment so a resumed run equals an
@@ -129,6 +136,8 @@ class LoopConfig:
     exploration: str = "random"
     progress: bool = True
     keep_checkpoints: bool = False
+    video_every: int = 0
+    video_steps: int = 100
     crash_after_iteration: int | None = None
     exact_resume: bool = True
     config: dict = field(default_factory=dict)
@@ -139,6 +148,9 @@ class LoopConfig:
         if self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError("checkpoint_every and log_every must be >= 1 iterations")
         exploration_type(self.exploration)  # raises on an unknown name
+        if self.video_every < 0 or self.video_steps < 1:
+            raise ValueError(f"video_every must be >= 0 (0: off) and video_steps >= 1, got {self.video_every}, "
+                             f"{self.video_steps}")
         if self.max_minutes is not None and self.max_minutes <= 0:
             raise ValueError(f"max_minutes must be > 0 (or None for no budget), got {self.max_minutes}")
 
@@ -194,7 +206,8 @@ def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict]
 
 # Options a resumed run may change: they steer the run (how long, where to log), not its result.
 RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes", "logger", "progress", "log_every",
-                              "run_name", "wandb_project", "crash_after_iteration", "keep_checkpoints"})
+                              "run_name", "wandb_project", "crash_after_iteration", "keep_checkpoints",
+                              "video_every", "video_steps"})
 
 
 def _changed_options(state: dict, loop: LoopConfig, *, added: bool = True) -> list[str]:
@@ -276,6 +289,32 @@ def _log_row(it: int, frames_per_batch: int, times: dict[str, float], metrics: d
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
 
 
+class RolloutVideo:
+    """Films ``parts.policy`` on world 0 of ``parts.video_env()`` for the logger (deterministic
+    actions); the env is built on the first call and kept."""
+
+    def __init__(self, parts: StageParts, *, steps: int) -> None:
+        if parts.video_env is None:
+            raise ValueError("video_every > 0 but this stage provides no video_env; set video_every=0")
+        self.parts, self.steps, self.env = parts, steps, None
+
+    @torch.no_grad()
+    def log(self, logger, *, step: int) -> None:
+        from dexhier.render.video import RolloutRecorder, VideoConfig, frames_to_video_tensor
+
+        if self.env is None:
+            self.env = self.parts.video_env()
+        policy = self.parts.policy
+        with RolloutRecorder(self.env, world=0, config=VideoConfig(width=320, height=240)) as recorder:
+            with set_exploration_type(ExplorationType.DETERMINISTIC):
+                td = self.env.reset()
+                for _ in range(self.steps):
+                    td = policy(td)
+                    recorder.record(td)
+                    _, td = self.env.step_and_maybe_reset(td)
+            logger.log_video("rollout", frames_to_video_tensor(recorder.frames), step=step, fps=recorder.fps)
+
+
 def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
     remove_stale_temporaries(loop.out_dir)  # left by a run killed while writing a checkpoint
@@ -288,6 +327,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
     stopped, metrics = False, {}
+    video = RolloutVideo(parts, steps=loop.video_steps) if loop.video_every and logger is not None else None
     try:
         while it < total and not stopped:
             # this collector's last iteration: the next checkpoint boundary, or the run's end
@@ -319,6 +359,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                         if logger is not None:
                             logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
                         _refuse_divergence(metrics, it, checkpoint)  # after logging the diverged row
+                        if video is not None and it % loop.video_every == 0:
+                            video.log(logger, step=row["frames"])
                         t_window, it_window = None, it
                     del batch  # free it before the collector writes and clones the next one
                     if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint

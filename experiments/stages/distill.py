@@ -18,6 +18,7 @@ from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.distill import DistillConfig, SkillDistiller
 from dexhier.objectives.env_factory import blank_depth_shape, make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from stages.runner import video_env_options
 from stages.skills import load_skill, skill_spec, student_config
 
 
@@ -45,11 +46,16 @@ def build_distill_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     if teacher_spec["kind"] != "teacher":
         raise ValueError(f"teacher.checkpoint holds a {teacher_spec['kind']} skill; pass a train_skill_teacher checkpoint")
     student = StudentSkill(student_config(cfg.model.student)).to(device)
-    env = make_env("rotation", cfg.env, device=str(device), seed=int(cfg.seed))
-    blank = blank_depth_shape(env, consumer="the student skill")
-    stack = EnvStackConfig(joint_history=student.config.history_steps, blank_depth=blank)
-    env = make_env_stack(env, stack, extra=[student.make_tensordict_primer()])
+
+    def rotation_env(options):
+        env = make_env("rotation", options, device=str(device), seed=int(cfg.seed))
+        blank = blank_depth_shape(env, consumer="the student skill")
+        stack = EnvStackConfig(joint_history=student.config.history_steps, blank_depth=blank)
+        return make_env_stack(env, stack, extra=[student.make_tensordict_primer()])
+
+    env = rotation_env(cfg.env)
     learner = SkillDistiller(student, teacher, config=dataclass_from(DistillConfig, cfg.distill),
                              frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon))  # fmt: skip
     return StageParts(env=env, policy=SkillAsPolicy(student), learner=learner, modules={"skill": student},
-                      extra={"skill_spec": skill_spec("student", cfg.model.student)})
+                      extra={"skill_spec": skill_spec("student", cfg.model.student)},
+                      video_env=lambda: rotation_env(video_env_options(cfg.env)))

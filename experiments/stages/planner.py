@@ -26,6 +26,7 @@ from dexhier.modules import HierarchicalPolicy, keys
 from dexhier.objectives import PPOConfig, PPOLearner, StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from stages.hierarchy import hierarchy_env, make_hierarchy, planner_critic, spec_options
+from stages.runner import video_env_options
 from stages.skills import load_skill
 
 
@@ -81,4 +82,6 @@ def build_planner_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     return StageParts(env=env, policy=policy, learner=learner,
                       modules={"planner": policy.planner, "critic": critic, "skill": skill},
                       extra={"skill_spec": spec, "planner_spec": spec_options(cfg.model.planner),
-                             "skill_autocast": cfg.skill.autocast})  # fmt: skip
+                             "skill_autocast": cfg.skill.autocast},
+                      video_env=lambda: hierarchy_env(video_env_options(cfg.env), policy=policy, skill_spec=spec,
+                                                      device=device, seed=int(cfg.seed)))  # fmt: skip

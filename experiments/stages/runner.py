@@ -3,7 +3,7 @@
 Every stage config has the same top-level loop keys (``seed``, ``device``, ``out_dir``,
 ``resume``, ``logger``, ``total_frames``, ``horizon``, ``checkpoint_every``, ``log_every``,
 ``max_minutes``, ``progress``, ``crash_after_iteration``; optional ``exact_resume``,
-``keep_checkpoints``, ``float32_matmul_precision``) plus ``env`` and its own sections.
+``keep_checkpoints``, ``float32_matmul_precision``, ``video_every``, ``video_steps``) plus ``env`` and its own sections.
 """
 
 from __future__ import annotations
@@ -61,8 +61,14 @@ def loop_config(cfg: DictConfig, frames_per_batch: int) -> LoopConfig:
         exploration=str(cfg.get("exploration", "random")), progress=bool(cfg.progress),
         crash_after_iteration=cfg.crash_after_iteration, exact_resume=bool(cfg.get("exact_resume", True)),
         keep_checkpoints=bool(cfg.get("keep_checkpoints", False)),
+        video_every=int(cfg.get("video_every", 0)), video_steps=int(cfg.get("video_steps", 100)),
         config=OmegaConf.to_container(cfg, resolve=True),
     )  # fmt: skip
+
+
+def video_env_options(env_options) -> dict:
+    """A stage's env options for its rollout videos: one world, a full first episode."""
+    return {**OmegaConf.to_container(env_options, resolve=True), "num_worlds": 1, "stagger_episodes": False}
 
 
 def run_stage(cfg: DictConfig, build: Callable[[DictConfig, torch.device], StageParts]) -> TrainResult:

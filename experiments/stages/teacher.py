@@ -16,12 +16,17 @@ from dexhier.objectives import PPOConfig, PPOLearner, StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.env_factory import make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from stages.runner import video_env_options
 from stages.skills import skill_spec, teacher_config
 
 
 def build_teacher_stage(cfg: DictConfig, device: torch.device) -> StageParts:
-    env = make_env("rotation", cfg.env, device=str(device), seed=int(cfg.seed))
-    env = make_env_stack(env, dataclass_from(EnvStackConfig, cfg.stack))
+    stack = dataclass_from(EnvStackConfig, cfg.stack)
+
+    def rotation_env(options):
+        return make_env_stack(make_env("rotation", options, device=str(device), seed=int(cfg.seed)), stack)
+
+    env = rotation_env(cfg.env)
     net_cfg = teacher_config(cfg.model.teacher)
     skill = make_teacher_skill(net_cfg)
     actor = make_skill_ppo_actor(skill, init_std=float(cfg.model.teacher.init_std)).to(device)
@@ -30,4 +35,5 @@ def build_teacher_stage(cfg: DictConfig, device: torch.device) -> StageParts:
     learner = PPOLearner(actor, critic, config=ppo, frames_per_batch=int(cfg.env.num_worlds) * int(cfg.horizon),
                          device=device)  # fmt: skip
     return StageParts(env=env, policy=actor, learner=learner, modules={"skill": skill, "actor": actor, "critic": critic},
-                      extra={"skill_spec": skill_spec("teacher", cfg.model.teacher)})
+                      extra={"skill_spec": skill_spec("teacher", cfg.model.teacher)},
+                      video_env=lambda: rotation_env(video_env_options(cfg.env)))

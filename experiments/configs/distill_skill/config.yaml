@@ -22,6 +22,8 @@ max_minutes: null         # wall-clock budget: checkpoint and stop when spent
 progress: true
 exploration: random
 crash_after_iteration: null   # testing aid: hard-exit after this iteration
+video_every: 0            # log a rendered rollout video every N iterations (0: off; needs OpenGL)
+video_steps: 100          # control steps per video
 
 env:
   num_worlds: 4
