@@ -296,25 +296,25 @@ def test_evaluate_takes_the_baselines_own_estimator_and_lists_it_missing_otherwi
 
     cpu = torch.device("cpu")
     actor, _, _ = load_baseline(str(baseline_runs / "baseline"), cpu)
-    given = _compose("allow_untrained=false", f"baseline_estimator_checkpoint={baseline_runs / 'estimator'}")
+    cfg, own = _compose("allow_untrained=false"), str(baseline_runs / "estimator")
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the estimator was trained on this very baseline: no warning
-        est = _baseline_estimator(given, cpu, actor)
+        est = _baseline_estimator(own, cfg, cpu, actor)
     assert not est.config.use_skill_feedback
     other = make_from_scratch_actor(load_baseline(str(baseline_runs / "baseline"), cpu)[1])
     with pytest.warns(UserWarning, match="another baseline"):
-        _baseline_estimator(given, cpu, other)
+        _baseline_estimator(own, cfg, cpu, other)
     with pytest.warns(UserWarning, match="NO baseline stage-2"):
-        assert _baseline_estimator(_compose("allow_untrained=false"), cpu, actor) is None
+        assert _baseline_estimator(None, cfg, cpu, actor) is None
     # a hierarchy's estimator (reads z) is refused
     hier = StateEstimator(EstimatorConfig())
     save_checkpoint({"iteration": 1, "frames": 1, "config": {"stage": "train_estimator"}, "git": "x",
                      "modules": {"estimator": hier.state_dict(), "actor": actor.state_dict()},
                      "extra": {"estimator_spec": {"use_skill_feedback": True}}}, tmp_path, iteration=1)  # fmt: skip
     with pytest.raises(ValueError, match="hierarchy's estimator"):
-        _baseline_estimator(_compose(f"baseline_estimator_checkpoint={tmp_path}"), cpu, actor)
+        _baseline_estimator(str(tmp_path), cfg, cpu, actor)
     with pytest.raises(ValueError, match="no skill z"):
         estimator_config({"use_skill_feedback": True}, skill_feedback=False)
     assert estimator_config({"use_skill_feedback": None}, skill_feedback=True).use_skill_feedback

@@ -5,7 +5,8 @@ Names are ``<policy>/<state>``: policy ``hierarchy`` (planner over the skill), `
 ``noisy`` (stage 1: noisy ground-truth pose) or ``estimate`` (stage 2: the estimator's pose:
 the hierarchy's estimator for ``hierarchy`` and ``heuristic``, the baseline's own estimator,
 trained on its rollouts without z, for ``baseline``). A contender whose checkpoint is not given
-is not built and is listed as missing.
+is not built and is listed as missing. Each checkpoint option takes one checkpoint or a list,
+one per training seed; :func:`build_contenders` builds the contenders of one index.
 Every contender of one evaluation shares the seed, so they start from the same grasps and goals.
 """
 
@@ -15,6 +16,7 @@ import functools
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 from omegaconf import DictConfig
@@ -23,7 +25,13 @@ from dexhier.modules import StateEstimator, make_from_scratch_actor
 from dexhier.objectives.checkpoint import load_checkpoint
 from stages.baseline import baseline_config
 from stages.estimator import estimator_config, load_baseline, load_hierarchy
-from stages.evaluation import estimator_from, evaluate_flat, evaluate_hierarchy, heuristic_policy
+from stages.evaluation import (
+    checkpoint_list,
+    estimator_from,
+    evaluate_flat,
+    evaluate_hierarchy,
+    heuristic_policy,
+)
 from stages.stage2 import EstimateFedActor
 
 POLICIES = ("hierarchy", "heuristic", "baseline")
@@ -58,10 +66,40 @@ class Contender:
         return {"policy": self.policy, "state": self.state, **self.run(env_options)}
 
 
-def _estimator(cfg: DictConfig, device: torch.device) -> StateEstimator | None:
+CHECKPOINT_OPTIONS = ("planner_checkpoint", "estimator_checkpoint", "baseline_checkpoint",
+                      "baseline_estimator_checkpoint")  # fmt: skip
+
+
+def checkpoint_lists(cfg: DictConfig) -> dict[str, list[str]]:
+    """Each checkpoint option as a list, one entry per seed (see :func:`stages.evaluation.checkpoint_list`).
+
+    An estimator list pairs with its policy's list by position (the estimator trained on that
+    seed's rollouts), so it is empty or as long as the policy's."""
+    lists = {opt: checkpoint_list(cfg.get(opt), option=opt) for opt in CHECKPOINT_OPTIONS}
+    for est, policy in (("estimator_checkpoint", "planner_checkpoint"),
+                        ("baseline_estimator_checkpoint", "baseline_checkpoint")):  # fmt: skip
+        if lists[est] and len(lists[est]) != len(lists[policy]):
+            raise ValueError(f"{est} has {len(lists[est])} entries and {policy} {len(lists[policy])}: give one "
+                             f"{est} per {policy} entry, in the same order (or none)")
+    return lists
+
+
+def seed_count(cfg: DictConfig) -> int:
+    """How many seeds (checkpoint indices) an evaluation runs: the longer policy list, or one
+    untrained seed for a smoke run (``allow_untrained``) without checkpoints."""
+    lists = checkpoint_lists(cfg)
+    n = max(len(lists["planner_checkpoint"]), len(lists["baseline_checkpoint"]))
+    return n if n or not cfg.allow_untrained else 1
+
+
+def _entry(values: list[str], seed: int) -> str | None:
+    return values[seed] if seed < len(values) else None
+
+
+def _estimator(path: str | None, cfg: DictConfig, device: torch.device) -> StateEstimator | None:
     """The hierarchy's estimator (reads z), untrained for a smoke run, or None (no stage-2 rows)."""
-    if cfg.estimator_checkpoint is not None:
-        return estimator_from(cfg.estimator_checkpoint, device)
+    if path is not None:
+        return estimator_from(path, device)
     if not cfg.allow_untrained:
         warnings.warn("estimator_checkpoint=null: NO hierarchy/heuristic stage-2 (estimate) rows", stacklevel=3)
         return None
@@ -69,23 +107,22 @@ def _estimator(cfg: DictConfig, device: torch.device) -> StateEstimator | None:
     return StateEstimator(estimator_config(cfg.model.estimator, skill_feedback=True)).to(device)
 
 
-def _baseline(cfg: DictConfig, device: torch.device):
-    """(actor, FromScratchConfig) or None (with a warning: the table then has no baseline rows)."""
-    if cfg.baseline_checkpoint is None:
+def _baseline(path: str | None, cfg: DictConfig, device: torch.device):
+    """(actor, FromScratchConfig) of ``path``, untrained for a smoke run, or None (no baseline rows)."""
+    if path is None:
         if not cfg.allow_untrained:
             warnings.warn("baseline_checkpoint=null: NO baseline rows in the table or the sweeps", stacklevel=3)
             return None
         warnings.warn("baseline_checkpoint=null: evaluating an UNTRAINED baseline (smoke)", stacklevel=3)
         net_cfg = baseline_config(cfg.model.baseline)
         return make_from_scratch_actor(net_cfg).to(device), net_cfg
-    actor, net_cfg, _ = load_baseline(cfg.baseline_checkpoint, device)
+    actor, net_cfg, _ = load_baseline(path, device)
     return actor, net_cfg
 
 
-def _baseline_estimator(cfg: DictConfig, device: torch.device, actor) -> StateEstimator | None:
-    """The baseline's own estimator (no z, ``baseline_estimator_checkpoint``: a train_estimator
-    run on the baseline's rollouts), untrained for a smoke run, or None (no baseline stage-2 row)."""
-    path = cfg.get("baseline_estimator_checkpoint")
+def _baseline_estimator(path: str | None, cfg: DictConfig, device: torch.device, actor) -> StateEstimator | None:
+    """The baseline's own estimator (no z; a train_estimator run on the baseline's rollouts),
+    untrained for a smoke run, or None (no baseline stage-2 row)."""
     if path is None:
         if not cfg.allow_untrained:
             warnings.warn("baseline_estimator_checkpoint=null: NO baseline stage-2 (estimate) row; train the "
@@ -97,60 +134,91 @@ def _baseline_estimator(cfg: DictConfig, device: torch.device, actor) -> StateEs
                             producer="train_estimator with baseline_checkpoint=")  # fmt: skip
     estimator = estimator_from(path, device)
     if estimator.config.use_skill_feedback:
-        raise ValueError(f"baseline_estimator_checkpoint={path!r} is a hierarchy's estimator (it reads the skill's z); "
+        raise ValueError(f"baseline_estimator_checkpoint {path!r} is a hierarchy's estimator (it reads the skill's z); "
                          "pass a train_estimator run made with baseline_checkpoint=")
     own = actor.state_dict()
     if any(not torch.equal(v, own[k]) for k, v in state["modules"]["actor"].items()):
-        warnings.warn(f"baseline_estimator_checkpoint={path!r} was trained on the rollouts of another baseline than "
-                      "baseline_checkpoint", stacklevel=3)
+        warnings.warn(f"baseline_estimator_checkpoint {path!r} was trained on the rollouts of another baseline than "
+                      "the baseline_checkpoint beside it", stacklevel=3)
     return estimator
 
 
-def build_contenders(cfg: DictConfig, device: torch.device) -> tuple[dict[str, Contender], dict[str, str]]:
-    """Every contender the config can build, by name (see the module docstring), and the
-    missing ones: name → what it would need."""
+def _hierarchical(cfg: DictConfig, device: torch.device, planner: str | None, estimator_path: str | None,
+                  common: dict) -> tuple[dict[str, Contender], list[str]]:  # fmt: skip
+    """The hierarchy and heuristic contenders of one planner (and its estimator); the names
+    left out for want of an estimator."""
+    estimator = _estimator(estimator_path, cfg, device)
+    noisy, spec, _ = load_hierarchy(planner, cfg, device, estimator=None)
+    threshold = float(cfg.env.success_threshold)
+    modules = {"hierarchy/noisy": noisy, "heuristic/noisy": heuristic_policy(noisy.skill, noisy.config, threshold, device)}
+    if estimator is not None:
+        estimated, _, _ = load_hierarchy(planner, cfg, device, estimator=estimator)
+        estimated.skill.load_state_dict(noisy.skill.state_dict())
+        estimated.planner.load_state_dict(noisy.planner.state_dict())
+        modules["hierarchy/estimate"] = estimated
+        modules["heuristic/estimate"] = heuristic_policy(noisy.skill, noisy.config, threshold, device,
+                                                         estimator=estimator)  # fmt: skip
+    out = {}
+    for name, module in modules.items():
+        policy, state = name.split("/")
+        out[name] = Contender(policy, state, module, functools.partial(evaluate_hierarchy, module, spec, **common),
+                              skill_spec=spec)  # fmt: skip
+    return out, ([] if estimator is not None else ["hierarchy/estimate", "heuristic/estimate"])
+
+
+def _flat(cfg: DictConfig, device: torch.device, baseline: str | None, estimator_path: str | None,
+          common: dict) -> tuple[dict[str, Contender], list[str]]:  # fmt: skip
+    """The baseline contenders of one baseline checkpoint (and its own estimator); the names left out."""
+    built = _baseline(baseline, cfg, device)
+    if built is None:
+        return {}, ["baseline/noisy", "baseline/estimate"]
+    actor, net_cfg = built
+    flat = functools.partial(evaluate_flat, history_steps=net_cfg.history_steps, uses_depth=net_cfg.use_depth,
+                             **common)  # fmt: skip
+    out = {"baseline/noisy": Contender("baseline", "noisy", actor, functools.partial(flat, actor))}
+    estimator = _baseline_estimator(estimator_path, cfg, device, actor)
+    if estimator is None:
+        return out, ["baseline/estimate"]
+    fed = EstimateFedActor(estimator, actor, history_steps=net_cfg.history_steps)
+    out["baseline/estimate"] = Contender("baseline", "estimate", fed,
+                                         functools.partial(flat, fed, extra=[fed.make_tensordict_primer()]))
+    return out, []
+
+
+def build_contenders(cfg: DictConfig, device: torch.device, *,
+                     seed: int = 0) -> tuple[dict[str, Contender], dict[str, str]]:  # fmt: skip
+    """The contenders of checkpoint index ``seed`` (see :func:`checkpoint_lists`) by name, and
+    the missing ones, name → the option that would give them. A policy whose list is shorter
+    than ``seed`` has no contenders at that index (it is not missing: it has fewer seeds)."""
     if cfg.skill.get("autocast") is not None:
         raise ValueError("evaluate runs every contender in full precision, so that one table compares them; "
                          "drop skill.autocast")
+    lists = checkpoint_lists(cfg)
     common = dict(steps=int(cfg.episode_length), device=device, seed=int(cfg.seed))
-    estimator = _estimator(cfg, device)
-    noisy, spec, planner_spec = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=None)
-    threshold = float(cfg.env.success_threshold)
-    hierarchical = {
-        "hierarchy/noisy": noisy,
-        "heuristic/noisy": heuristic_policy(noisy.skill, noisy.config, threshold, device),
-    }
-    missing = {}
-    if estimator is not None:
-        estimated, _, _ = load_hierarchy(cfg.planner_checkpoint, cfg, device, estimator=estimator)
-        estimated.skill.load_state_dict(noisy.skill.state_dict())
-        estimated.planner.load_state_dict(noisy.planner.state_dict())
-        hierarchical["hierarchy/estimate"] = estimated
-        hierarchical["heuristic/estimate"] = heuristic_policy(noisy.skill, noisy.config, threshold, device,
-                                                              estimator=estimator)  # fmt: skip
-    else:
-        missing.update(dict.fromkeys(("hierarchy/estimate", "heuristic/estimate"), "estimator_checkpoint"))
-    out = {}
-    for name, module in hierarchical.items():
-        policy, state = name.split("/")
-        run = functools.partial(evaluate_hierarchy, module, spec, **common)
-        out[name] = Contender(policy, state, module, run, skill_spec=spec)
-    baseline = _baseline(cfg, device)
-    if baseline is None:
-        missing.update(dict.fromkeys(("baseline/noisy", "baseline/estimate"), "baseline_checkpoint"))
-        return out, missing
-    actor, net_cfg = baseline
-    flat = functools.partial(evaluate_flat, history_steps=net_cfg.history_steps, uses_depth=net_cfg.use_depth,
-                             **common)  # fmt: skip
-    out["baseline/noisy"] = Contender("baseline", "noisy", actor, functools.partial(flat, actor))
-    baseline_estimator = _baseline_estimator(cfg, device, actor)
-    if baseline_estimator is None:
-        missing["baseline/estimate"] = "baseline_estimator_checkpoint"
-        return out, missing
-    fed = EstimateFedActor(baseline_estimator, actor, history_steps=net_cfg.history_steps)
-    out["baseline/estimate"] = Contender("baseline", "estimate", fed,
-                                         functools.partial(flat, fed, extra=[fed.make_tensordict_primer()]))
+    out, missing = {}, {}
+    families = (("planner_checkpoint", "estimator_checkpoint", _hierarchical, ("hierarchy", "heuristic")),
+                ("baseline_checkpoint", "baseline_estimator_checkpoint", _flat, ("baseline",)))  # fmt: skip
+    for policy_opt, estimator_opt, build, policies in families:
+        policy_list, estimator_list = lists[policy_opt], lists[estimator_opt]
+        if not policy_list and not cfg.allow_untrained:
+            missing.update({f"{p}/{s}": policy_opt for p in policies for s in STATES})
+            continue
+        if seed >= max(len(policy_list), 1):
+            continue
+        built, left_out = build(cfg, device, _entry(policy_list, seed), _entry(estimator_list, seed), common)
+        out.update(built)
+        missing.update(dict.fromkeys(left_out, estimator_opt))
     return out, missing
+
+
+def planner_success(cfg: DictConfig, device: torch.device, planner: Path, estimator: Path | None, *,
+                    env_options: Mapping) -> float:  # fmt: skip
+    """Success (a share) of a planner checkpoint on ``env_options``: from the noisy state, or
+    driven by the estimator checkpoint ``estimator`` (stage 2). For collating Fig. 6."""
+    est = None if estimator is None else estimator_from(str(estimator), device)
+    policy, spec, _ = load_hierarchy(str(planner), cfg, device, estimator=est)
+    return evaluate_hierarchy(policy, spec, env_options, steps=int(cfg.episode_length), device=device,
+                              seed=int(cfg.seed))["success"]  # fmt: skip
 
 
 def select(contenders: Mapping[str, Contender], names: Sequence[str], *, purpose: str) -> list[Contender]:

@@ -16,6 +16,8 @@ A faulted episode counts as a failure, its faulted step is left out of the means
 from __future__ import annotations
 
 import csv
+import glob
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -31,11 +33,30 @@ from dexhier.modules import (
 )
 from dexhier.modules.estimator import EstimatorConfig
 from dexhier.objectives.checkpoint import load_checkpoint
-from dexhier.objectives.config_utils import dataclass_from
+from dexhier.objectives.config_utils import dataclass_from, plain
 from stages.hierarchy import hierarchy_env, reorient_env
 from stages.stage2 import PlannerStateHeuristic
 
 METRICS = ("torque", "work", "dof_acc", "dof_vel", "lin_vel")
+METRIC_LABELS = {"torque": "Torque", "work": "Work ×10", "dof_acc": "DofAcc", "dof_vel": "DofVel",
+                 "lin_vel": "LinVel ×10"}  # fmt: skip
+PRINT_SCALE = {"work": 10.0, "lin_vel": 10.0}  # the paper prints Work and LinVel ×10
+
+# The paper's simulation figures, stated once. Success in % (stage 1: noisy state, σ_r = 0.05 rad,
+# σ_p = 0.005 m; stage 2: the policy's own estimator), as (mean, std over seeds) where the paper
+# gives a std; the smoothness of Table I as printed (lower is better, Work and LinVel ×10); the
+# ablation of Fig. 6 left (stage 1, stage 2); Fig. 3's convergence speed-up of the hierarchy.
+# They are set beside the SO(3) protocol's rows.
+PAPER = {
+    "success": {("hierarchy", "noisy"): (88.25, 1.28), ("hierarchy", "estimate"): (75.24, 1.27),
+                ("baseline", "noisy"): (87.34, None), ("baseline", "estimate"): (52.32, None)},
+    "smoothness": {"hierarchy": {"torque": 0.15, "work": 0.22, "dof_acc": 0.44, "dof_vel": 0.59, "lin_vel": 0.37},
+                   "baseline": {"torque": 0.43, "work": 0.78, "dof_acc": 0.55, "dof_vel": 0.79, "lin_vel": 0.47}},
+    "ablation": {"no residual, no feedback": (76.37, 58.12), "residual": (83.63, 68.84),
+                 "residual + feedback": (88.25, 75.24)},
+    "speedup": 8.0,
+    "protocol": "so3",
+}  # fmt: skip
 
 
 @torch.no_grad()
@@ -128,7 +149,7 @@ def write_table(rows: list[dict], out_dir: Path, name: str = "results", *,
         writer = csv.DictWriter(handle, fieldnames=cols)
         writer.writeheader()
         writer.writerows(rows)
-    keys = ["policy", "protocol", "state"] + (["level"] if any("level" in r for r in rows) else [])
+    keys = ["policy", "protocol", "state"] + [k for k in ("level", "seed") if any(k in r for r in rows)]
     head = [*keys, "success %", "Torque", "Work ×10", "DofAcc", "DofVel", "LinVel ×10"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -143,13 +164,151 @@ def write_table(rows: list[dict], out_dir: Path, name: str = "results", *,
 
 
 def write_stage_table(rows: list[dict], out_dir: Path, name: str = "results_stages") -> Path:
-    """``<name>.md``: success % of stage 1 (noisy state) beside stage 2 (estimate) per policy and protocol."""
-    success = {(r["policy"], r["protocol"], r["state"]): 100 * r["success"] for r in rows}
+    """``<name>.md``: success % of stage 1 (noisy state) beside stage 2 (estimate) per policy and
+    protocol, mean ± sample std over the seeds of the rows."""
+    success: dict[tuple, list[float]] = {}
+    for r in rows:
+        success.setdefault((r["policy"], r["protocol"], r["state"]), []).append(100 * r["success"])
     pairs = dict.fromkeys((r["policy"], r["protocol"]) for r in rows)
     lines = ["| policy | protocol | stage 1 (noisy) success % | stage 2 (estimate) success % |", "|---|---|---|---|"]
     for policy, protocol in pairs:
         cells = [success.get((policy, protocol, s)) for s in ("noisy", "estimate")]
-        lines.append(f"| {policy} | {protocol} | " + " | ".join("—" if c is None else f"{c:.2f}" for c in cells) + " |")
+        lines.append(f"| {policy} | {protocol} | " + " | ".join(format_stat(*seed_stats(c)) if c else "—"
+                                                             for c in cells) + " |")  # fmt: skip
     path = out_dir / f"{name}.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def checkpoint_list(value, *, option: str) -> list[str]:
+    """The checkpoints of an option that takes one checkpoint or a list of them (one per seed):
+    null → [], a string → [it]. Each is a path, a run folder or a checkpoint-of-record name."""
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [value]
+    values = list(plain(value))
+    if any(not isinstance(v, str) or not v for v in values):
+        raise ValueError(f"{option} must be a checkpoint (path, run folder or record name) or a list of them, "
+                         f"got {values}")
+    return values
+
+
+def seed_stats(values: Sequence[float]) -> tuple[float, float | None]:
+    """(mean, sample standard deviation) over seeds; the deviation is None for a single seed."""
+    if not values:
+        raise ValueError("seed_stats needs at least one value")
+    mean = sum(values) / len(values)
+    if len(values) < 2:
+        return mean, None
+    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
+
+
+def format_stat(mean: float | None, std: float | None, digits: int = 2) -> str:
+    """``mean ± std`` (``mean`` alone without a std, ``—`` without a mean)."""
+    if mean is None:
+        return "—"
+    return f"{mean:.{digits}f}" + ("" if std is None else f" ± {std:.{digits}f}")
+
+
+# Table I's figures: (label, the evaluation row's state, its column).
+TABLE_FIGURES = (("success stage 1 %", "noisy", "success"), ("success stage 2 %", "estimate", "success"),
+                 *((f"{METRIC_LABELS[m]} (stage 1)", "noisy", m) for m in METRICS))  # fmt: skip
+TABLE_POLICIES = ("hierarchy", "baseline")
+
+
+def _paper_value(protocol: str, policy: str, state: str, column: str) -> tuple[float | None, float | None]:
+    if protocol != PAPER["protocol"]:
+        return None, None
+    if column == "success":
+        return PAPER["success"].get((policy, state), (None, None))
+    return PAPER["smoothness"].get(policy, {}).get(column), None
+
+
+def paper_table(rows: Sequence[Mapping]) -> list[dict]:
+    """Table I in long form from the per-seed evaluation rows (``policy``, ``protocol``,
+    ``state``, ``seed`` and the figures): one row per (protocol, policy, figure) with the mean
+    and sample std over the seeds that have it, their count, and the paper's value (SO(3) only).
+    Success is in %, Work and LinVel ×10, as the paper prints them."""
+    out = []
+    for protocol in dict.fromkeys(r["protocol"] for r in rows):
+        for policy in TABLE_POLICIES:
+            for label, state, column in TABLE_FIGURES:
+                scale = 100.0 if column == "success" else PRINT_SCALE.get(column, 1.0)
+                values = [scale * r[column] for r in rows
+                          if (r["protocol"], r["policy"], r["state"]) == (protocol, policy, state)]  # fmt: skip
+                mean, std = seed_stats(values) if values else (None, None)
+                paper, paper_std = _paper_value(protocol, policy, state, column)
+                out.append({"protocol": protocol, "policy": policy, "figure": label, "mean": mean, "std": std,
+                            "seeds": len(values), "paper": paper, "paper_std": paper_std})  # fmt: skip
+    return out
+
+
+PROTOCOL_TITLES = {"so3": "SO(3) goals", "single": "Single (one axis, π/2 or π)", "multi": "Multi (two axes, π/2 each)"}
+
+
+def write_paper_table(rows: Sequence[Mapping], out_dir: Path, *, missing: Mapping[str, str] | None = None,
+                      name: str = "table1") -> tuple[Path, Path]:  # fmt: skip
+    """``<name>.csv`` (:func:`paper_table`) and ``<name>.md``: per protocol, ours beside the
+    paper for the hierarchy and the baseline, with the number of seeds behind each column."""
+    table = paper_table(rows)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path = out_dir / f"{name}.csv"
+    with open(csv_path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(table[0]) if table else ["protocol"])
+        writer.writeheader()
+        writer.writerows(table)
+    lines = ["# Table I: success (stage 1 → stage 2) and smoothness, ours beside the paper",
+             "", "Mean ± sample std over the seeds (checkpoints) given; smoothness from the stage-1 runs, lower "
+             "is better. The paper's figures are set beside the SO(3) protocol."]  # fmt: skip
+    for protocol in dict.fromkeys(r["protocol"] for r in table):
+        cells = {(r["policy"], r["figure"]): r for r in table if r["protocol"] == protocol}
+        seeds = {p: max(cells[(p, label)]["seeds"] for label, _, _ in TABLE_FIGURES) for p in TABLE_POLICIES}
+        lines += ["", f"## {PROTOCOL_TITLES.get(protocol, protocol)}: "
+                  + ", ".join(f"{p} {seeds[p]} seed{'s' if seeds[p] != 1 else ''}" for p in TABLE_POLICIES), "",
+                  "| figure | " + " | ".join(f"{p} | {p} (paper)" for p in TABLE_POLICIES) + " |",
+                  "|---|" + "---|---|" * len(TABLE_POLICIES)]  # fmt: skip
+        for label, _, _ in TABLE_FIGURES:
+            row = [label]
+            for policy in TABLE_POLICIES:
+                c = cells[(policy, label)]
+                row += [format_stat(c["mean"], c["std"]), format_stat(c["paper"], c["paper_std"])]
+            lines.append("| " + " | ".join(row) + " |")
+    if missing:
+        lines += ["", "Missing (not evaluated): " + ", ".join(f"{n} (needs {why})" for n, why in missing.items())]
+    md_path = out_dir / f"{name}.md"
+    md_path.write_text("\n".join(lines) + "\n")
+    return csv_path, md_path
+
+
+GLOB_CHARS = frozenset("*?[")
+
+
+def expand_runs(patterns: Sequence[str], *, needs: str) -> tuple[list[Path], list[str]]:
+    """Run folders named by ``patterns`` (folders or glob patterns, in order, each once) that
+    hold the file ``needs``, and what is missing: a pattern that matches no folder, a folder that
+    does not exist or lacks ``needs``."""
+    found, missing = [], []
+    for pattern in patterns:
+        if GLOB_CHARS & set(pattern):
+            dirs = sorted(Path(p) for p in glob.glob(pattern) if Path(p).is_dir())
+            if not dirs:
+                missing.append(f"{pattern} (matches no folder)")
+        else:
+            dirs = [Path(pattern)]
+        for d in dirs:
+            if not (d / needs).exists():
+                missing.append(f"{d} (no {needs})")
+            elif d not in found:
+                found.append(d)
+    return found, missing
+
+
+def run_config(run_dir: Path) -> dict:
+    """The resolved configuration a training run recorded (its ``config.yaml``)."""
+    from omegaconf import OmegaConf
+
+    path = Path(run_dir) / "config.yaml"
+    if not path.exists():
+        raise FileNotFoundError(f"{run_dir} holds no config.yaml: is it a training run folder (out_dir of a stage)?")
+    return OmegaConf.to_container(OmegaConf.load(path), resolve=True)

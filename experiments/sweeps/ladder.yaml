@@ -1,7 +1,7 @@
 # The planner's input ladder (Fig. 6 right): wandb sweep experiments/sweeps/ladder.yaml; wandb agent <id>.
 # Each rung adds inputs to the one before (dexhier.modules.planner_inputs); proprioception, the top,
 # is the paper's final model. 5 rungs x 3 seeds = 15 runs, each in runs/sweeps/<sweep>/<run>;
-# evaluate collates them (ablation_runs=[runs/sweeps/<sweep>/*]). Edit skill.checkpoint to your student.
+# evaluate collates them (fig6.planner_runs=[runs/sweeps/<sweep>/*]). Edit skill.checkpoint to your student.
 program: experiments/train_planner.py
 method: grid
 metric: {name: episode_success, goal: maximize}   # share of the last batch's finished episodes that reached the goal

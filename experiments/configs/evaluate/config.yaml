@@ -7,10 +7,13 @@ stage: evaluate
 seed: 0
 device: cpu
 out_dir: runs/evaluate
-planner_checkpoint: null
-estimator_checkpoint: null
-baseline_checkpoint: null     # null: no baseline rows (unless allow_untrained)
-baseline_estimator_checkpoint: null   # the baseline's own estimator (train_estimator baseline_checkpoint=...); null: no baseline/estimate row
+# Each checkpoint option: a checkpoint, a run folder, a checkpoint-of-record name, or a list of
+# them, one per training seed (Table I's mean +- std); an estimator list pairs with its policy's
+# list by position. null: those rows are missing (listed under the tables), unless allow_untrained.
+planner_checkpoint: null      # train_planner runs: hierarchy/* and heuristic/* rows
+estimator_checkpoint: null    # train_estimator runs on those planners: their stage-2 rows
+baseline_checkpoint: null     # train_baseline runs: baseline/* rows
+baseline_estimator_checkpoint: null   # the baseline's own estimators (train_estimator baseline_checkpoint=...)
 allow_untrained: false        # smoke only: untrained networks
 episodes: 64                  # episodes (= worlds) per row
 episode_length: 400
@@ -54,6 +57,16 @@ video:                        # rollout.gif (stages/video.py): true pose solid, 
   axis_length: 0.04           # m
   view_radius: 0.1            # m, half-width of the plotted cube
   progress: ${progress}
+training_curves:              # Fig. 3 (stages/plots.py): success vs agent steps, one plot per noise level
+  hierarchy: []               # train_planner run folders or globs (curve.csv + config.yaml), e.g. [runs/train_planner/*]
+  baseline: []                # train_baseline run folders or globs
+  key: episode_success        # share of the finished episodes that reached the goal
+  thresholds: [0.85]          # success levels whose agent steps are compared (the speed-up)
+  baseline_final_fraction: 0.9   # ... and 0.9 x the baseline's final success (null: not)
+fig6:                         # Fig. 6 (stages/sweeps.py): the ablation and the input ladder, collated
+  planner_runs: []            # train_planner run folders or globs, e.g. [runs/sweeps/<ablation>/*, runs/sweeps/<ladder>/*]
+  estimator_runs: []          # train_estimator run folders or globs on those planners (stage 2)
+  protocol: so3
 curve_runs: []                # run folders of one stage over seeds -> mean +- std curves
 curve_keys: [reward, success]
 
