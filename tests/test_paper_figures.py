@@ -159,22 +159,36 @@ def _stage_cfg(stage: str, out: Path, *overrides: str):
         return compose("config", overrides=[f"out_dir={out}", "logger=csv", "progress=false", *overrides])
 
 
-def test_evaluate_makes_every_figure_from_smoke_runs_of_two_seeds(tmp_path):
+def compose_eval(*overrides: str):
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(EXPERIMENTS / "configs" / "evaluate"), version_base="1.3"):
+        return compose("config", overrides=list(overrides))
+
+
+@pytest.fixture(scope="module")
+def smoke_runs(tmp_path_factory) -> Path:
+    """Smoke planner (untrained skill) and baseline runs of seeds 0 and 1: planner0, baseline1, …"""
     from stages.baseline import build_baseline_stage
     from stages.planner import build_planner_stage
     from stages.runner import run_stage
 
+    runs = tmp_path_factory.mktemp("smoke_runs")
     for seed in (0, 1):
-        run_stage(_stage_cfg("train_planner", tmp_path / f"planner{seed}", f"seed={seed}"), build_planner_stage)
-        run_stage(_stage_cfg("train_baseline", tmp_path / f"baseline{seed}", f"seed={seed}"), build_baseline_stage)
-    out = tmp_path / "eval"
+        run_stage(_stage_cfg("train_planner", runs / f"planner{seed}", f"seed={seed}"), build_planner_stage)
+        run_stage(_stage_cfg("train_baseline", runs / f"baseline{seed}", f"seed={seed}"), build_baseline_stage)
+    return runs
+
+
+def test_evaluate_makes_every_figure_from_smoke_runs_of_two_seeds(smoke_runs, tmp_path):
+    out, runs = tmp_path / "eval", smoke_runs
     cmd = [sys.executable, str(EXPERIMENTS / "evaluate.py"), f"out_dir={out}", "episodes=2", "episode_length=3",
            "protocols=[so3]", "progress=false", "plots=true", "video.enabled=false", "allow_untrained=false",
            "sweeps.noise.enabled=false", "sweeps.physics.enabled=false", "sweeps.objects.enabled=false",
-           f"planner_checkpoint=[{tmp_path / 'planner0'},{tmp_path / 'planner1'}]",
-           f"baseline_checkpoint=[{tmp_path / 'baseline0'},{tmp_path / 'baseline1'}]",
-           f"training_curves.hierarchy=[{tmp_path / 'planner*'}]", f"training_curves.baseline=[{tmp_path / 'baseline*'}]",
-           f"fig6.planner_runs=[{tmp_path / 'planner*'}]"]  # fmt: skip
+           f"planner_checkpoint=[{runs / 'planner0'},{runs / 'planner1'}]",
+           f"baseline_checkpoint=[{runs / 'baseline0'},{runs / 'baseline1'}]",
+           f"training_curves.hierarchy=[{runs / 'planner*'}]", f"training_curves.baseline=[{runs / 'baseline*'}]",
+           f"fig6.planner_runs=[{runs / 'planner*'}]"]  # fmt: skip
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=400)
     assert done.returncode == 0, done.stderr[-3000:]
     table1 = (out / "table1.md").read_text()
@@ -193,13 +207,9 @@ def test_evaluate_makes_every_figure_from_smoke_runs_of_two_seeds(tmp_path):
 
 def test_checkpoint_options_take_one_checkpoint_per_seed_and_nothing_given_is_missing():
     import torch
-    from hydra import compose, initialize_config_dir
     from stages.contenders import build_contenders, checkpoint_lists, seed_count
 
-    def cfg(*overrides):
-        with initialize_config_dir(config_dir=str(EXPERIMENTS / "configs" / "evaluate"), version_base="1.3"):
-            return compose("config", overrides=list(overrides))
-
+    cfg = compose_eval
     assert seed_count(cfg()) == 1 and seed_count(cfg("allow_untrained=false")) == 0  # smoke: one untrained seed
     assert seed_count(cfg("planner_checkpoint=[a,b]", "baseline_checkpoint=[c,d,e]")) == 3
     assert checkpoint_lists(cfg("planner_checkpoint=planner"))["planner_checkpoint"] == ["planner"]  # a record name
@@ -210,3 +220,32 @@ def test_checkpoint_options_take_one_checkpoint_per_seed_and_nothing_given_is_mi
         "hierarchy/noisy": "planner_checkpoint", "hierarchy/estimate": "planner_checkpoint",
         "heuristic/noisy": "planner_checkpoint", "heuristic/estimate": "planner_checkpoint",
         "baseline/noisy": "baseline_checkpoint", "baseline/estimate": "baseline_checkpoint"}
+
+
+def test_the_checkpoints_of_record_are_named_in_the_configs(smoke_runs, tmp_path, monkeypatch):
+    import shutil
+
+    import torch
+    from stages.contenders import build_contenders
+    from stages.estimator import build_estimator_stage
+    from stages.evaluation import expand_runs
+
+    for name, run in (("planner", "planner0"), ("baseline", "baseline0")):
+        shutil.copytree(smoke_runs / run, tmp_path / "records" / name)
+    monkeypatch.setenv("DEXHIER_CHECKPOINTS", str(tmp_path / "records"))
+    monkeypatch.chdir(tmp_path)  # no folder named like a record here
+    cfg = compose_eval("planner_checkpoint=planner", "baseline_checkpoint=[baseline]", "allow_untrained=false")
+    built, missing = build_contenders(cfg, torch.device("cpu"))
+    assert set(built) == {"hierarchy/noisy", "heuristic/noisy", "baseline/noisy"} and set(missing) == {
+        "hierarchy/estimate", "heuristic/estimate", "baseline/estimate"}
+    assert expand_runs(["planner", "baseline"], needs="curve.csv") == (
+        [tmp_path / "records" / "planner", tmp_path / "records" / "baseline"], [])
+    parts = build_estimator_stage(_stage_cfg("train_estimator", tmp_path / "est", "planner_checkpoint=null",
+                                             "baseline_checkpoint=baseline"), torch.device("cpu"))  # fmt: skip
+    try:
+        assert set(parts.modules) == {"estimator", "actor"} and not parts.modules["estimator"].config.use_skill_feedback
+    finally:
+        parts.env.close()
+    with pytest.raises(FileNotFoundError, match="checkpoint of record 'estimator'"):
+        build_contenders(compose_eval("planner_checkpoint=planner", "estimator_checkpoint=estimator"), torch.device("cpu"))
+

@@ -32,7 +32,7 @@ from dexhier.modules import (
     StateEstimator,
 )
 from dexhier.modules.estimator import EstimatorConfig
-from dexhier.objectives.checkpoint import load_checkpoint
+from dexhier.objectives.checkpoint import RECORDS, load_checkpoint, record_dir
 from dexhier.objectives.config_utils import dataclass_from, plain
 from stages.hierarchy import hierarchy_env, reorient_env
 from stages.stage2 import PlannerStateHeuristic
@@ -285,15 +285,18 @@ GLOB_CHARS = frozenset("*?[")
 
 
 def expand_runs(patterns: Sequence[str], *, needs: str) -> tuple[list[Path], list[str]]:
-    """Run folders named by ``patterns`` (folders or glob patterns, in order, each once) that
-    hold the file ``needs``, and what is missing: a pattern that matches no folder, a folder that
-    does not exist or lacks ``needs``."""
+    """Run folders named by ``patterns`` (folders, glob patterns or the names of checkpoints of
+    record, ``"planner"``, ``"baseline"``, …; in order, each once) that hold the file ``needs``,
+    and what is missing: a pattern that matches no folder, a folder that does not exist or lacks
+    ``needs``."""
     found, missing = [], []
     for pattern in patterns:
         if GLOB_CHARS & set(pattern):
             dirs = sorted(Path(p) for p in glob.glob(pattern) if Path(p).is_dir())
             if not dirs:
                 missing.append(f"{pattern} (matches no folder)")
+        elif not Path(pattern).exists() and pattern in RECORDS:
+            dirs = [record_dir(pattern)]
         else:
             dirs = [Path(pattern)]
         for d in dirs:

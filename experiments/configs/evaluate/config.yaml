@@ -58,7 +58,7 @@ video:                        # rollout.gif (stages/video.py): true pose solid, 
   view_radius: 0.1            # m, half-width of the plotted cube
   progress: ${progress}
 training_curves:              # Fig. 3 (stages/plots.py): success vs agent steps, one plot per noise level
-  hierarchy: []               # train_planner run folders or globs (curve.csv + config.yaml), e.g. [runs/train_planner/*]
+  hierarchy: []               # train_planner run folders, globs or record names (curve.csv + config.yaml), e.g. [runs/train_planner/*]
   baseline: []                # train_baseline run folders or globs
   key: episode_success        # share of the finished episodes that reached the goal
   thresholds: [0.85]          # success levels whose agent steps are compared (the speed-up)

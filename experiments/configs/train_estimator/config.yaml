@@ -54,7 +54,7 @@ env:
     push_scale: 2.0
 
 planner_checkpoint: null   # train_planner checkpoint (required in full) ...
-baseline_checkpoint: null  # ... or a train_baseline checkpoint (then planner_checkpoint=null): the baseline's estimator
+baseline_checkpoint: null  # ... or a train_baseline checkpoint, e.g. baseline (of record; then planner_checkpoint=null): its own estimator
 allow_untrained: false     # smoke only: untrained planner + skill from the options below
 skill:
   kind: student             # kind of the untrained skill (teacher | student)
