@@ -11,6 +11,7 @@ from dexhier.render.geometry import (
     box_pixel_rect,
     camera_half_extents,
     cap_pixel_rect,
+    clipped_cap_pixel_rect,
 )
 
 W = H = 64
@@ -25,8 +26,9 @@ def _rects(c: wp.array[wp.vec3], n: wp.array[wp.vec3], r: wp.array[float], sag: 
     loose[k] = box_pixel_rect(c[k], wp.vec3(r[k], r[k], r[k]), intr, W, H)  # bounding sphere
 
 
-def _hit_pixels(c, n, r, rad) -> set[tuple[int, int]]:
-    """Pixel centres whose camera ray meets the disk (rad = 0) or cap (sphere of radius rad)."""
+def _hit_pixels(c, n, r, rad, clips=()) -> set[tuple[int, int]]:
+    """Pixel centres whose camera ray meets the disk (rad = 0) or cap (sphere of radius rad),
+    kept by the clip lines ``clips`` ((m, delta) pairs)."""
     i, j = np.meshgrid(np.arange(W), np.arange(H), indexing="xy")
     d = np.stack([(i + 0.5 - INTR[2]) / INTR[0], -(j + 0.5 - INTR[3]) / INTR[1], -np.ones_like(i, float)], -1)
     if rad > 0:
@@ -39,6 +41,9 @@ def _hit_pixels(c, n, r, rad) -> set[tuple[int, int]]:
         t = np.where(den < 0, (n @ c) / np.where(den < 0, den, -1.0), np.inf)
     q = t[..., None] * d - c
     hit = np.isfinite(t) & ((q * q).sum(-1) <= r * r)
+    with np.errstate(invalid="ignore"):  # rays that miss have q = inf
+        for m, delta in clips:
+            hit &= q @ m <= delta
     return set(zip(i[hit].tolist(), j[hit].tolist(), strict=True))
 
 
@@ -105,3 +110,48 @@ def test_occluder_boxes_hold_the_primitive_and_beat_its_sphere():
         sphere = np.linalg.norm(size) if prim == PRIM_BOX else size[0] + size[1]
         # screen area scales with the x-y cross-section: the box's against the sphere's
         assert (ext[:, 0] * ext[:, 1]).mean() < 0.75 * sphere**2
+
+
+@wp.kernel
+def _clipped_rects(c: wp.array[wp.vec3], n: wp.array[wp.vec3], r: wp.array[float], sag: wp.array[float],
+                   clip0: wp.array[wp.vec4], clip1: wp.array[wp.vec4], intr: wp.vec4, tight: wp.array[wp.vec4i],
+                   whole: wp.array[wp.vec4i]):
+    k = wp.tid()
+    tight[k] = clipped_cap_pixel_rect(c[k], n[k], r[k], sag[k], clip0[k], clip1[k], intr, W, H)
+    whole[k] = cap_pixel_rect(c[k], n[k], r[k], sag[k], intr, W, H)
+
+
+def test_clipped_surfel_rect_holds_every_kept_hit_and_is_tighter():
+    rng = np.random.default_rng(2)
+    num = 400
+    c = np.stack([rng.uniform(-0.06, 0.06, num), rng.uniform(-0.06, 0.06, num), -rng.uniform(0.2, 0.4, num)], -1)
+    n = rng.normal(size=(num, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(((n * c).sum(1) > 0)[:, None], -n, n)
+    r = rng.uniform(0.003, 0.01, num)
+    rad = np.where(rng.random(num) < 0.5, rng.uniform(0.01, 0.05, num), 0.0)
+    sag = np.where(rad > 0, np.where(r > rad, r, rad - np.sqrt(np.maximum(rad**2 - r**2, 0))), 0.0)
+    clips = np.zeros((num, 2, 4))
+    clips[:, :, 3] = 1.0e6
+    for slot, share in ((0, 0.9), (1, 0.4)):  # most surfels cut once, some twice, a few never
+        cut = rng.random(num) < share
+        m = np.cross(n, rng.normal(size=(num, 3)))  # a direction in the tangent plane
+        m /= np.linalg.norm(m, axis=1, keepdims=True)
+        clips[cut, slot, :3] = m[cut]
+        clips[cut, slot, 3] = rng.uniform(-0.5, 1.2, num)[cut] * r[cut]
+    arrays = [wp.array(x.astype(np.float32), dtype=dt) for x, dt in
+              ((c, wp.vec3), (n, wp.vec3), (r, float), (sag, float), (clips[:, 0], wp.vec4), (clips[:, 1], wp.vec4))]  # fmt: skip
+    tight, whole = wp.zeros(num, dtype=wp.vec4i), wp.zeros(num, dtype=wp.vec4i)
+    wp.launch(_clipped_rects, dim=num, inputs=[*arrays, wp.vec4(*INTR), tight, whole])
+    tight, whole = tight.numpy(), whole.numpy()
+    hits = 0
+    for k in range(num):
+        i0, j0, i1, j1 = tight[k]
+        lines = [(clips[k, s, :3], clips[k, s, 3]) for s in range(2)]
+        for i, j in _hit_pixels(c[k], n[k], r[k], rad[k], lines):
+            hits += 1
+            assert i0 <= i <= i1 and j0 <= j <= j1, (k, (i, j), tight[k])
+    area = lambda x: np.maximum(x[:, 2] - x[:, 0] + 1, 0) * np.maximum(x[:, 3] - x[:, 1] + 1, 0)  # noqa: E731
+    assert hits > num
+    assert (area(tight) <= area(whole)).all()
+    assert area(tight).sum() < 0.8 * area(whole).sum()

@@ -9,7 +9,7 @@ Entry points: :class:`DepthRenderer` (with :meth:`DepthRenderer.from_mujoco`),
 from dexhier.render.camera import CameraConfig, PinholeCamera, look_at_rotation
 from dexhier.render.noise import DepthNoise, DepthNoiseConfig
 from dexhier.render.occluders import OccluderSet, occluders_from_mujoco
-from dexhier.render.reference import depth_metrics, raycast_depth
+from dexhier.render.reference import depth_metrics, raycast_depth, silhouette_interior
 from dexhier.render.renderer import DepthRenderer, DepthRendererConfig
 from dexhier.render.sampling import SurfaceSamples, pack_variants, sample_surface_points
 
@@ -28,4 +28,5 @@ __all__ = [
     "pack_variants",
     "raycast_depth",
     "sample_surface_points",
+    "silhouette_interior",
 ]

@@ -10,7 +10,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["convex_curvature"]
+__all__ = ["NEIGHBOUR_REACH", "convex_curvature"]
+
+NEIGHBOUR_REACH = 2.5  # spacings within which neighbours set a sample's curvature
 
 
 def convex_curvature(
@@ -18,14 +20,14 @@ def convex_curvature(
 ) -> np.ndarray:
     """Largest convex normal curvature (1/m) per sample, float32 [P]; 0 on flat/concave parts.
 
-    Estimated from neighbours within 2.5 ``spacing`` whose normals differ by less than
+    Estimated from neighbours within ``NEIGHBOUR_REACH`` spacings whose normals differ by less than
     ``smooth_deg`` (so sharp edges, handled by clip lines, do not count):
     k_ij = (n_i - n_j) . (p_i - p_j) / |p_i - p_j|^2, positive where the surface is convex.
     """
     pts = points.astype(np.float64)
     nrm = normals.astype(np.float64)
     tree = cKDTree(pts)
-    pairs = tree.query_pairs(2.5 * spacing, output_type="ndarray")
+    pairs = tree.query_pairs(NEIGHBOUR_REACH * spacing, output_type="ndarray")
     k = np.zeros(pts.shape[0])
     if pairs.size == 0:
         return k.astype(np.float32)

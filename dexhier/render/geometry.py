@@ -87,6 +87,48 @@ def cap_pixel_rect(c: wp.vec3, n: wp.vec3, r: float, sag: float, intr: wp.vec4, 
 
 
 @wp.func
+def _kept_box(c: wp.vec3, n: wp.vec3, r: float, h: float, clip: wp.vec4, lo: wp.vec3, hi: wp.vec3):
+    """``(lo, hi)`` narrowed to the camera-frame box holding what the clip line ``clip`` =
+    (m.xyz, delta) keeps of a surfel: [-r, min(delta, r)] along m, [-a, a] along n x m (a = r,
+    or the chord's half-length when the line passes beyond the centre) and [-2h, 0] along n."""
+    m = wp.vec3(clip[0], clip[1], clip[2])
+    if wp.dot(m, m) < 0.5:
+        return lo, hi  # no clip line
+    top = wp.min(clip[3], r)
+    a = r
+    if clip[3] < 0.0:
+        a = wp.sqrt(wp.max(r * r - clip[3] * clip[3], 0.0))
+    t = wp.cross(n, m)
+    bc = c + (0.5 * (top - r)) * m - h * n
+    hu = 0.5 * (top + r)
+    e = wp.vec3(
+        hu * wp.abs(m[0]) + a * wp.abs(t[0]) + h * wp.abs(n[0]),
+        hu * wp.abs(m[1]) + a * wp.abs(t[1]) + h * wp.abs(n[1]),
+        hu * wp.abs(m[2]) + a * wp.abs(t[2]) + h * wp.abs(n[2]),
+    )
+    return wp.max(lo, bc - e), wp.min(hi, bc + e)
+
+
+@wp.func
+def clipped_cap_pixel_rect(c: wp.vec3, n: wp.vec3, r: float, sag: float, clip0: wp.vec4, clip1: wp.vec4,
+                           intr: wp.vec4, width: int, height: int) -> wp.vec4i:
+    """:func:`cap_pixel_rect` of a surfel cut by its two clip lines (m.xyz, delta; m = 0 for
+    none): the box of the whole surfel intersected with the box of what each line keeps, so a
+    disk cut in half at an edge tests about half the pixels."""
+    h = 0.5 * sag
+    e = wp.vec3(
+        r * wp.sqrt(wp.max(1.0 - n[0] * n[0], 0.0)) + h * wp.abs(n[0]),
+        r * wp.sqrt(wp.max(1.0 - n[1] * n[1], 0.0)) + h * wp.abs(n[1]),
+        r * wp.sqrt(wp.max(1.0 - n[2] * n[2], 0.0)) + h * wp.abs(n[2]),
+    )
+    lo = c - h * n - e
+    hi = c - h * n + e
+    lo, hi = _kept_box(c, n, r, h, clip0, lo, hi)
+    lo, hi = _kept_box(c, n, r, h, clip1, lo, hi)
+    return box_pixel_rect(0.5 * (lo + hi), wp.max(0.5 * (hi - lo), wp.vec3(0.0)), intr, width, height)
+
+
+@wp.func
 def ray_coefficients(intr: wp.vec4) -> wp.vec4:
     """(ax, ay, bx, by) with which pixel (i, j)'s ray is (ax·i + bx, ay·j + by, -1), from the
     intrinsics (fx, fy, cx, cy): computed once per world, so a pixel's ray takes no division."""

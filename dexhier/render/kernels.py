@@ -8,8 +8,9 @@ One frame is four launches, all on preallocated arrays (CUDA-graph capturable):
 2. ``occluder_prep`` (N x G threads): each hand primitive in the camera frame, the ray origin in
    its local frame, its screen rectangle and its nearest depth.
 3. ``splat_objects`` (N x P threads): every front-facing object surfel is intersected with the
-   pixel rays in its screen rectangle; hits go into an int32 z-buffer by ``atomic_min`` of the
-   depth quantised to ``quantum`` metres.
+   pixel rays in its screen rectangle (the part its clip lines keep, so a disk cut at an edge
+   tests only the pixels it can reach); hits go into an int32 z-buffer by ``atomic_min`` of the
+   depth quantised to ``quantum`` metres. Each surfel has its own radius.
 4. ``resolve`` (N x H*W threads): reads the z-buffer, restores it to empty (so no separate clear
    pass is needed after the one at construction), and writes the object's depth unless one of
    the hand primitives is hit first along the pixel ray, else 0.
@@ -32,7 +33,7 @@ from dexhier.render.geometry import (
     NO_HIT,
     box_pixel_rect,
     camera_half_extents,
-    cap_pixel_rect,
+    clipped_cap_pixel_rect,
     pixel_ray,
     quat_wxyz_to_mat,
     ray_coefficients,
@@ -116,7 +117,7 @@ def splat_objects(
     clip1: wp.array2d[wp.vec4],
     curvature: wp.array2d[float],
     counts: wp.array[wp.int32],
-    radius: wp.array[float],
+    radius: wp.array2d[float],
     variant: wp.array[wp.int32],
     obj_rot_cam: wp.array[wp.mat33],
     obj_pos_cam: wp.array[wp.vec3],
@@ -142,7 +143,7 @@ def splat_objects(
     ndc = wp.dot(n, c)
     if ndc >= 0.0:
         return  # back-facing surfel (the camera sits at the origin)
-    r = radius[v]
+    r = radius[v, p]
     if -c[2] - r <= znear:
         return
     c0 = clip0[v, p]
@@ -161,7 +162,8 @@ def splat_objects(
         sag = rad - wp.sqrt(wp.max(rad * rad - r2, 0.0))
         if r > rad:
             sag = r  # a cap wider than its sphere: the points stay within r of c anyway
-    rect = cap_pixel_rect(c, n, r, sag, intr, width, height)
+    rect = clipped_cap_pixel_rect(c, n, r, sag, wp.vec4(m0[0], m0[1], m0[2], c0[3]),
+                                  wp.vec4(m1[0], m1[1], m1[2], c1[3]), intr, width, height)
     s = c - rad * n
     ss = wp.dot(s, s) - rad * rad
     for j in range(rect[1], rect[3] + 1):

@@ -6,8 +6,9 @@ from collections.abc import Collection
 
 import mujoco
 import numpy as np
+from scipy import ndimage
 
-__all__ = ["raycast_depth", "depth_metrics"]
+__all__ = ["depth_metrics", "raycast_depth", "silhouette_interior"]
 
 
 def raycast_depth(
@@ -50,10 +51,27 @@ def raycast_depth(
     return depth.reshape(height, width).astype(np.float32)
 
 
-def depth_metrics(pred: np.ndarray, ref: np.ndarray) -> dict[str, float]:
-    """Object-mask IoU and median |depth error| (mm) on pixels that both call object.
+def silhouette_interior(ref: np.ndarray) -> np.ndarray:
+    """Pixels strictly inside the object silhouettes of ``ref`` [..., H, W] (0 = not object):
+    object pixels whose 8 neighbours are object too (the silhouette eroded by one pixel).
 
-    Both images use 0 for "not object". An image pair that is empty in both gives IoU 1.
+    Why one pixel: a pixel on the outline has its centre within about a pixel of the object's
+    edge, where a surfel silhouette may differ from the exact one by a fraction of a pixel (it
+    is measured by IoU); a pixel whose whole 3x3 neighbourhood is object has its centre inside
+    the outline by at least half a pixel, so a renderer without holes must draw it.
+    """
+    mask = np.asarray(ref) > 0.0
+    structure = np.ones((1,) * (mask.ndim - 2) + (3, 3), dtype=bool)
+    return ndimage.binary_erosion(mask, structure=structure)
+
+
+def depth_metrics(pred: np.ndarray, ref: np.ndarray) -> dict[str, float]:
+    """Object-mask IoU, median |depth error| (mm) on pixels that both call object, and the
+    holes: pixels strictly inside the reference silhouette (:func:`silhouette_interior`) that
+    ``pred`` calls background.
+
+    Both images use 0 for "not object" ([H, W] or a batch [..., H, W]). An image pair that is
+    empty in both gives IoU 1.
     """
     pred = np.asarray(pred, dtype=np.float64)
     ref = np.asarray(ref, dtype=np.float64)
@@ -69,4 +87,5 @@ def depth_metrics(pred: np.ndarray, ref: np.ndarray) -> dict[str, float]:
         "median_abs_err_mm": float(np.median(err)) if err.size else 0.0,
         "ref_pixels": int(rm.sum()),
         "pred_pixels": int(pm.sum()),
+        "interior_holes": int((silhouette_interior(ref) & ~pm).sum()),
     }

@@ -30,8 +30,10 @@ class DepthRendererConfig:
     Args:
         camera: camera model (resolution, pose, FOV range, pose noise).
         splat_scale: surfel disk radius as a multiple of the variant's sample ``spacing``
-            (its covering radius). >= 1 leaves no holes; larger values only cost time, since
-            oriented disks barely grow the silhouette.
+            (its covering radius), plus each sample's ``extra_radius`` (the growth that keeps
+            disks clipped at sharp edges covering, ``cover.py``). >= 1 leaves no holes (the
+            sampler checks the cover at 1); larger values only cost time, since oriented disks
+            barely grow the silhouette.
         quantum: depth quantisation of the integer z-buffer (metres); 1e-5 = 0.01 mm.
         max_depth: the far clip (metres): surfaces farther away are not drawn (depth 0, like
             the background). It must fit the int32 z-buffer: ``max_depth / quantum < 2**31``.
@@ -122,7 +124,7 @@ class DepthRenderer:
         self._resolve = K.resolve_fast_math if self.fast_math else K.resolve
         self.height, self.width = h, w = config.camera.height, config.camera.width
         self.occluders = occluders
-        points, normals, counts, spacing, clips, curv = pack_variants(list(samples))
+        points, normals, counts, spacing, clips, curv, extra_radius = pack_variants(list(samples))
         self.num_variants = points.shape[0]
         self.num_points = points.shape[1]
         dev = self.wp_device
@@ -132,7 +134,9 @@ class DepthRenderer:
         self._clip1 = wp.array(np.ascontiguousarray(clips[:, :, 1]), dtype=wp.vec4, device=dev)
         self._curv = wp.array(curv, dtype=wp.float32, device=dev)
         self._counts = wp.array(counts, dtype=wp.int32, device=dev)
-        self._radius = wp.array(spacing * config.splat_scale, dtype=wp.float32, device=dev)
+        self._spacing = spacing
+        radius = config.splat_scale * spacing[:, None] + extra_radius
+        self._radius = wp.array(np.ascontiguousarray(radius, dtype=np.float32), dtype=wp.float32, device=dev)
 
         self.camera = PinholeCamera(config.camera, n, device=self.device, generator=generator)
         self._cam_pos = wp.from_torch(self.camera.pos, dtype=wp.vec3)
@@ -237,5 +241,5 @@ class DepthRenderer:
 
     @property
     def spacing(self) -> np.ndarray:
-        """Per-variant surfel disk radius [V] in metres."""
-        return self._radius.numpy() / self.config.splat_scale
+        """Per-variant sample spacing [V] in metres (the unscaled surfel disk radius)."""
+        return self._spacing.copy()

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from dexhier.render.clipping import NO_CLIP, sharp_edge_clips
+from dexhier.render.clipping import NO_CLIP
+from dexhier.render.cover import cover_clipped
 from dexhier.render.curvature import convex_curvature
 
 __all__ = ["SurfaceSamples", "facing_order", "sample_surface_points", "pack_variants"]
@@ -31,6 +32,8 @@ class SurfaceSamples:
             ``clipping.py``); None means no clipping (fine for smooth objects).
         curvature: float32 [P] convex curvature (1/m) the disk is bent to (see
             ``curvature.py``); None means flat disks.
+        extra_radius: float32 [P] metres each disk's radius exceeds the renderer's
+            ``splat_scale * spacing`` (see ``cover.py``); None means none.
 
     Example:
         >>> import trimesh
@@ -44,8 +47,14 @@ class SurfaceSamples:
     spacing: float
     clips: np.ndarray | None = None
     curvature: np.ndarray | None = None
+    extra_radius: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.extra_radius is not None:
+            if self.extra_radius.shape != (self.points.shape[0],):
+                raise ValueError(f"extra_radius must be [P], got {self.extra_radius.shape}")
+            if not (np.isfinite(self.extra_radius).all() and (self.extra_radius >= 0.0).all()):
+                raise ValueError("extra_radius must be finite and >= 0 metres (a disk never shrinks)")
         if self.clips is not None and self.clips.shape != (self.points.shape[0], 2, 4):
             raise ValueError(f"clips must be [P, 2, 4], got {self.clips.shape}")
         if self.curvature is not None and self.curvature.shape != (self.points.shape[0],):
@@ -85,13 +94,15 @@ def sample_surface_points(
         n: number of samples to keep (the renderer is designed for 1-2k per object).
         oversample: candidates drawn per kept sample (>= 2).
         seed: seed of the candidate draw; the result is deterministic for a fixed seed.
-        clip_sharp_edges: compute clip lines at edges sharper than 25 degrees (box edges,
-            cylinder rims) so the disks do not spill over them.
+        clip_sharp_edges: compute clip lines at convex edges sharper than 25 degrees (box
+            edges, cylinder rims) so the disks do not spill over them, and the disk growth and
+            extra samples that keep the clipped disks covering the surface (``cover.py``; the
+            count can then exceed ``n`` by a few percent).
         bend_to_curvature: estimate each sample's convex curvature so its disk is drawn as a
             spherical cap that stays on curved surfaces.
 
     Returns:
-        A :class:`SurfaceSamples` with ``points``/``normals`` float32 [n, 3].
+        A :class:`SurfaceSamples` with ``points``/``normals`` float32 [P, 3], P >= n.
     """
     if n < 4:
         raise ValueError(f"n must be >= 4 samples, got {n}")
@@ -109,15 +120,26 @@ def sample_surface_points(
         keep[k] = int(np.argmax(dist))
         np.minimum(dist, np.linalg.norm(cand - cand[keep[k]], axis=1), out=dist)
     spacing = float(dist.max())
-    keep = keep[facing_order(normals[keep])]
-    points = cand[keep].astype(np.float32)
-    normals = normals[keep].astype(np.float32)
-    clips = None
+    points, normals = cand[keep], normals[keep]
+    clips = extra_radius = curvature = None
     if clip_sharp_edges:
-        clips = sharp_edge_clips(mesh, points, normals, MAX_SPLAT_SCALE * spacing)
-    curvature = convex_curvature(points, normals, spacing) if bend_to_curvature else None
+        cover = cover_clipped(mesh, points, face[keep], cand, face, spacing, splat_reach=MAX_SPLAT_SCALE,
+                              bend_to_curvature=bend_to_curvature)
+        points, normals, clips, extra_radius = cover.points, cover.normals, cover.clips, cover.extra_radius
+        if bend_to_curvature:
+            curvature = cover.curvature
+    elif bend_to_curvature:
+        curvature = convex_curvature(points, normals, spacing)
+    order = facing_order(normals)
+    points = np.asarray(points, np.float32)[order]
+    normals = np.asarray(normals, np.float32)[order]
+    if clips is not None:
+        clips, extra_radius = clips[order], extra_radius[order]
+    if curvature is not None:
+        curvature = np.asarray(curvature, np.float32)[order]
     return SurfaceSamples(
-        points=points, normals=normals, spacing=spacing, clips=clips, curvature=curvature
+        points=points, normals=normals, spacing=spacing, clips=clips, curvature=curvature,
+        extra_radius=extra_radius,
     )
 
 
@@ -149,8 +171,9 @@ def pack_variants(
     Returns:
         ``points`` float32 [V, P, 3], ``normals`` float32 [V, P, 3], ``counts`` int32 [V]
         (valid samples per variant, the rest is zero padding), ``spacing`` float32 [V] and
-        ``clips`` float32 [V, P, 2, 4] (no-clip rows where a variant has none) and
-        ``curvature`` float32 [V, P] (0 = flat), with P the largest count.
+        ``clips`` float32 [V, P, 2, 4] (no-clip rows where a variant has none),
+        ``curvature`` float32 [V, P] (0 = flat) and ``extra_radius`` float32 [V, P] (0 where a
+        variant has none), with P the largest count.
     """
     if len(samples) == 0:
         raise ValueError("need at least one object variant")
@@ -162,6 +185,7 @@ def pack_variants(
     spacing = np.zeros(v, dtype=np.float32)
     clips = np.tile(NO_CLIP, (v, p_max, 2, 1))
     curvature = np.zeros((v, p_max), dtype=np.float32)
+    extra_radius = np.zeros((v, p_max), dtype=np.float32)
     for i, s in enumerate(samples):
         c = s.points.shape[0]
         points[i, :c] = s.points
@@ -172,4 +196,6 @@ def pack_variants(
             clips[i, :c] = s.clips
         if s.curvature is not None:
             curvature[i, :c] = s.curvature
-    return points, normals, counts, spacing, clips, curvature
+        if s.extra_radius is not None:
+            extra_radius[i, :c] = s.extra_radius
+    return points, normals, counts, spacing, clips, curvature, extra_radius

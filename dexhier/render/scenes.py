@@ -19,7 +19,7 @@ import trimesh
 from dexhier.render.camera import CameraConfig, look_at_rotation
 
 __all__ = [
-    "Scene", "SceneBatch", "finger_joint_ranges", "random_states", "reference_depth",
+    "Scene", "SceneBatch", "finger_joint_ranges", "object_scene", "random_states", "reference_depth",
     "scene_batch", "toy_hand_scene",
 ]
 
@@ -60,6 +60,29 @@ def add_camera(body, config: CameraConfig) -> None:
         math.atan(math.tan(math.radians(hfov) * 0.5) * config.height / config.width)
     )
     body.add_camera(name="depth", pos=list(config.position), quat=_mat_to_quat(rot), fovy=fovy)
+
+
+def object_scene(object_mesh: trimesh.Trimesh, *, camera: CameraConfig | None = None) -> Scene:
+    """A free mesh object at the camera's look-at point and the camera, nothing else (no
+    occluders): what a renderer without a hand is compared with. ``qpos``: the free joint (7)."""
+    camera = camera or CameraConfig()
+    spec = mujoco.MjSpec()
+    spec.add_mesh(
+        name="object",
+        uservert=np.asarray(object_mesh.vertices, np.float32).reshape(-1).tolist(),
+        userface=np.asarray(object_mesh.faces, np.int32).reshape(-1).tolist(),
+    )
+    add_camera(spec.worldbody, camera)
+    obj = spec.worldbody.add_body(name="object", pos=list(camera.lookat))
+    obj.add_freejoint(name="object_free")
+    obj.add_geom(name="object", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object")
+    model = spec.compile()
+    return Scene(
+        model=model,
+        object_body=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object"),
+        object_geoms=(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object"),),
+        occluder_geoms=(),
+    )
 
 
 def toy_hand_scene(
