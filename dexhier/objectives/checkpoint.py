@@ -101,7 +101,7 @@ def save_checkpoint(state: dict, out_dir: str | Path, *, iteration: int, keep_ev
 
 # The checkpoints of record: name -> folder under the records root (see ``records_root``).
 RECORDS = {"teacher": "skill_teacher", "student": "skill_student", "planner": "planner",
-           "estimator": "estimator", "baseline": "baseline"}  # fmt: skip
+           "estimator": "estimator", "baseline": "baseline", "baseline_estimator": "baseline_estimator"}  # fmt: skip
 
 
 def records_root() -> Path:
