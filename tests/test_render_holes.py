@@ -8,7 +8,13 @@ import torch
 
 from dexhier.envs.config import HORA_DEPTH_CAMERA, InHandConfig
 from dexhier.envs.objects import ALL_OBJECTS, make_object
-from dexhier.render import DepthRenderer, DepthRendererConfig, OccluderSet, depth_metrics, sample_surface_points
+from dexhier.render import (
+    DepthRenderer,
+    DepthRendererConfig,
+    OccluderSet,
+    depth_metrics,
+    sample_surface_points,
+)
 from dexhier.render.scenes import object_scene, random_states, reference_depth, scene_batch
 
 POSES = 6

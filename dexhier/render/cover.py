@@ -6,11 +6,11 @@ its curvature meets a pixel ray a little off the point the ray aims at, which ne
 can fall beyond it. So the cover is checked at set-up with the renderer's own ray-surfel test:
 rays from several directions (up to ``MAX_TILT_DEG`` off the normal) at every surface point
 near a clipped sample, and at points along the sharp edges. Where no surfel takes a ray, the
-nearest sample of the point's patch (faces joined without crossing a convex sharp edge, facing
-within the sharp-edge angle of it) grows its disk by what the ray needs (``extra_radius``,
-added to the renderer's radius) and moves its clip lines out to the hit (a dent's rim seen from
-outside curves away from a straight line through it); a point that no such sample reaches within
-``MAX_EXTRA`` spacings becomes a sample itself. All of it happens once per variant, so the
+sample of the point's patch (faces joined without crossing a convex sharp edge) that needs the
+least change grows its disk by what the ray needs (``extra_radius``, added to the renderer's
+radius) and moves its clip lines out to the hit, by at most ``MAX_SHIFT`` spacings (a dent's
+rim seen from outside curves away from a straight line through it); a point that no such sample
+reaches within ``MAX_EXTRA`` spacings of growth becomes a sample itself. All of it happens once per variant, so the
 renderer's per-pixel work stays that of the clipped disks (a few grown ones, a few more samples).
 """
 
@@ -22,8 +22,8 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from dexhier.render.clipping import SHARP_DEG, edge_points, face_patches, sharp_edge_clips
-from dexhier.render.curvature import NEIGHBOUR_REACH, convex_curvature
+from dexhier.render.clipping import edge_points, face_patches, sharp_edge_clips
+from dexhier.render.curvature import convex_curvature
 from dexhier.render.kernels import MAX_CAP_RADIUS
 
 __all__ = ["Cover", "cover_clipped"]
