@@ -22,6 +22,7 @@ from dexhier.envs.auto_reset import SyncFreeAutoReset
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.depth import EnvDepthCamera
 from dexhier.envs.grasp_cache import DEFAULT_CACHE, GraspCache, GraspSampler, set_grasp_qpos
+from dexhier.envs.grasps import user_object_grasps
 from dexhier.envs.metrics import METRIC_NAMES, SubstepMetrics
 from dexhier.envs.randomization import DomainRandomizer
 from dexhier.envs.scene import build_scene
@@ -113,11 +114,18 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
 
     # -- construction ---------------------------------------------------------------------------
     def _make_grasp_sampler(self) -> GraspSampler | None:
+        """Grasps from the cache (``grasp_cache``) for the built-in objects, merged with each
+        user object's own (read beside its mesh, or generated there on first use)."""
         path = self.config.grasp_cache
         if path is None:
             return None
-        return GraspSampler(GraspCache.load(DEFAULT_CACHE if path == "default" else path),
-                            self.scene, self.device)
+        scene_cfg = self.config.scene
+        cache = GraspCache({}, {}, {})
+        if scene_cfg.objects:
+            cache = GraspCache.load(DEFAULT_CACHE if path == "default" else path)
+        for spec in scene_cfg.user_objects:
+            cache = cache.merged(user_object_grasps(scene_cfg, spec, device=str(self.device)))
+        return GraspSampler(cache, self.scene, self.device)
 
     def _make_spec(self) -> None:
         n = self.batch_size

@@ -17,7 +17,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
+import zlib
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -27,7 +29,7 @@ from tqdm import tqdm
 from dexhier.envs.allegro import JOINT_RANGES, HandConfig
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
 from dexhier.envs.grasp_cache import GraspCache, set_grasp_qpos
-from dexhier.envs.objects import ALL_OBJECTS
+from dexhier.envs.objects import ALL_OBJECTS, ObjectSpec
 from dexhier.envs.scene import SceneConfig, build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
 from dexhier.modules.rotations import quat_normalize
@@ -132,12 +134,15 @@ def generate_grasps(scene_cfg: SceneConfig, gen: GraspGenConfig, *, num_worlds: 
             break
     bar.close()
     grasps, scales = {}, {}
+    tried = np.bincount(ids.cpu().numpy(), minlength=scene.num_variants) * (attempts // num_worlds)
     for v, variant in enumerate(scene.variants):
         rows = np.concatenate(found[v])
         if len(rows) < gen.per_variant:
             raise RuntimeError(
-                f"only {len(rows)} of {gen.per_variant} grasps for {variant.mesh_name} after "
-                f"{gen.max_rounds} rounds; raise max_rounds or num_worlds, or relax the checks"
+                f"only {len(rows)} grasps of {int(tried[v])} tried held {variant.mesh_name} ({gen.per_variant} "
+                f"wanted, {gen.max_rounds} rounds of {num_worlds} worlds); raise max_rounds or num_worlds, "
+                "relax the checks (min_tip_contacts), or check the object: one the hand can hold has a largest "
+                "extent of about 5-8 cm and is not much flatter than a puck"
             )
         grasps[variant.mesh_name] = rows[: gen.per_variant]
         scales[variant.mesh_name] = variant.scale
@@ -145,6 +150,44 @@ def generate_grasps(scene_cfg: SceneConfig, gen: GraspGenConfig, *, num_worlds: 
                 "seed": seed, "attempts": attempts, "seconds": round(time.time() - t0, 1),
                 "device": device, "num_worlds": num_worlds}
     return GraspCache(grasps, scales, settings)
+
+
+def user_object_grasps(scene_cfg: SceneConfig, spec: ObjectSpec, *, device: str,
+                       progress: bool = False) -> GraspCache:
+    """The grasps of a user object (``ObjectSpec``) in the physics of ``scene_cfg``: read from
+    ``spec.grasp_cache_path()``, or generated there (``spec.grasps_per_variant`` per variant,
+    on ``device``) when that file does not exist.
+
+    Raises:
+        ValueError: the file was made for another mesh, size or scale; delete it to regenerate.
+        RuntimeError: too few grasps held (how many of how many tried, and what to try).
+    """
+    cfg = dataclasses.replace(scene_cfg, objects=(), user_objects=(spec,))
+    path = spec.grasp_cache_path()
+    key = _user_object_key(spec, cfg)
+    if path.exists():
+        cache = GraspCache.load(path)
+        if cache.settings.get("user_object") != key:
+            raise ValueError(
+                f"grasp cache {path} was made for another mesh, size, scales or scene seed of {spec.name!r} "
+                f"({cache.settings.get('user_object')} vs {key}); delete it to generate grasps again, or set "
+                "ObjectSpec.grasp_cache to another file"
+            )
+        return cache
+    gen = GraspGenConfig(per_variant=spec.grasps_per_variant)
+    cache = generate_grasps(cfg, gen, num_worlds=spec.grasp_worlds, device=device, progress=progress)
+    cache.settings["user_object"] = key
+    cache.save(path)
+    return cache
+
+
+def _user_object_key(spec: ObjectSpec, cfg: SceneConfig) -> dict:
+    """What a user object's grasps depend on, as stored in its cache."""
+    asset = spec.asset(max_hull_vertices=cfg.hull_vertices)
+    mesh_crc = zlib.crc32(np.ascontiguousarray(asset.mesh.vertices, np.float64).tobytes())
+    return {"name": spec.name, "mesh_crc": int(mesh_crc), "nominal_size": spec.nominal_size,
+            "scales": list(spec.scales), "soft": spec.soft, "scene_seed": cfg.seed, "scale_jitter": cfg.scale_jitter,
+            "hull_vertices": cfg.hull_vertices}
 
 
 def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: int, drop_height: float,
@@ -197,7 +240,7 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
     settings = {**cache.settings, "validated": {"hold_steps": hold_steps, "drop_height": drop_height,
                                                 "drop_depth": drop_depth, "drop_radius": drop_radius,
                                                 "kept": n_kept, "of": total, "device": device, "batch": batch,
-                                                "objects": list(scene_cfg.objects),
+                                                "objects": list(scene_cfg.object_names),
                                                 "multiccd": scene_cfg.multiccd,
                                                 "box_box_primitive": scene_cfg.box_box_primitive,
                                                 "self_collision": scene_cfg.hand.self_collision,

@@ -29,8 +29,10 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -254,3 +256,125 @@ def make_object(name: str, *, max_hull_vertices: int = MAX_HULL_VERTICES) -> Obj
         primitive=recipe.primitive,
         primitive_size=None if recipe.primitive is None else _primitive_size(recipe.primitive, mesh),
     )
+
+
+MIN_USER_SIZE, MAX_USER_SIZE = 0.02, 0.12  # m: the largest extents the Allegro hand can hold
+USER_SCALES = (0.9, 1.0, 1.1)
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """A user's own object: a mesh file (or mesh) made into an :class:`ObjectAsset`.
+
+    It goes in ``SceneConfig.user_objects`` beside the built-in names; from the command line
+    as a mapping, e.g. ``+env.scene.user_objects=[{name: mug, mesh: /data/mug.obj,
+    nominal_size: 0.07}]``. It collides as its convex hull (at most ``MAX_HULL_VERTICES``
+    vertices, as the built-ins) and renders as its true surface. Without a grasp cache for it,
+    the env generates one and stores it at ``grasp_cache`` (see :meth:`grasp_cache_path`).
+
+    Args:
+        name: its name, also the prefix of its variants' grasp-cache keys; must differ from
+            the built-in names.
+        mesh: path of an OBJ, STL, PLY or GLB file, or a ``trimesh.Trimesh``; any units (it is
+            rescaled to ``nominal_size``) and placement (it is centred on its bounding box).
+        nominal_size: its largest extent at scale 1, metres, in [``MIN_USER_SIZE``,
+            ``MAX_USER_SIZE``].
+        scales: the scale factors worlds draw from (each one a variant).
+        soft: contacts use the soft ``solref``.
+        grasp_cache: where its grasps are kept (an ``.npz`` path); None: beside the mesh file
+            (``<mesh stem>.<name>.grasps.npz``); required for an in-memory mesh.
+        grasps_per_variant: grasps generated per variant when there is no cache.
+        grasp_worlds: parallel worlds of that generation.
+    """
+
+    name: str
+    mesh: str | trimesh.Trimesh = field(compare=False)
+    nominal_size: float = 0.07
+    scales: tuple[float, ...] = USER_SCALES
+    soft: bool = False
+    grasp_cache: str | None = None
+    grasps_per_variant: int = 100
+    grasp_worlds: int = 256
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"ObjectSpec.name must be an identifier-like string (letters, digits, _), "
+                             f"got {self.name!r}")
+        if self.name in _RECIPES:
+            raise ValueError(f"ObjectSpec.name {self.name!r} is a built-in object; choose another name")
+        if not MIN_USER_SIZE <= self.nominal_size <= MAX_USER_SIZE:
+            raise ValueError(
+                f"object {self.name!r}: nominal_size {self.nominal_size} m is outside the hand's range "
+                f"[{MIN_USER_SIZE}, {MAX_USER_SIZE}] m (2-12 cm largest extent); give the size in metres")
+        scales = tuple(float(s) for s in self.scales)
+        if not scales or any(not 0.5 <= s <= 2.0 for s in scales):
+            raise ValueError(f"object {self.name!r}: scales must be a non-empty list in [0.5, 2], got {self.scales}")
+        if max(scales) * self.nominal_size > MAX_USER_SIZE or min(scales) * self.nominal_size < MIN_USER_SIZE:
+            raise ValueError(f"object {self.name!r}: scales {scales} take nominal_size {self.nominal_size} m out of "
+                             f"[{MIN_USER_SIZE}, {MAX_USER_SIZE}] m")
+        object.__setattr__(self, "scales", scales)
+        if not isinstance(self.mesh, str | trimesh.Trimesh):
+            raise TypeError(f"object {self.name!r}: mesh must be a file path or a trimesh.Trimesh, "
+                            f"got {type(self.mesh).__name__}")
+        if isinstance(self.mesh, trimesh.Trimesh) and self.grasp_cache is None:
+            raise ValueError(f"object {self.name!r}: an in-memory mesh has no folder to keep its grasps in; "
+                             "pass grasp_cache='/path/name.grasps.npz'")
+        if self.grasps_per_variant < 1 or self.grasp_worlds < 1:
+            raise ValueError(f"object {self.name!r}: grasps_per_variant and grasp_worlds must be >= 1")
+
+    @classmethod
+    def from_mapping(cls, options: dict) -> ObjectSpec:
+        """From a plain mapping (a hydra list entry); raises on keys it lacks."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(options) - names)
+        if unknown:
+            raise ValueError(f"ObjectSpec has no option(s) {unknown}; valid options: {sorted(names)}")
+        if "name" not in options or "mesh" not in options:
+            raise ValueError(f"a user object needs at least name and mesh, got {sorted(options)}")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in options.items()}
+        return cls(**values)
+
+    def grasp_cache_path(self) -> Path:
+        """Where this object's grasps are kept (``grasp_cache`` or beside the mesh file)."""
+        if self.grasp_cache is not None:
+            return Path(self.grasp_cache)
+        mesh = Path(self.mesh)
+        return mesh.with_name(f"{mesh.stem}.{self.name}.grasps.npz")
+
+    def load_mesh(self) -> trimesh.Trimesh:
+        """The mesh as given (a copy), read from its file if a path."""
+        if isinstance(self.mesh, trimesh.Trimesh):
+            return self.mesh.copy()
+        path = Path(self.mesh)
+        if not path.is_file():
+            raise FileNotFoundError(f"object {self.name!r}: mesh file {path} does not exist")
+        try:
+            mesh = trimesh.load(path, force="mesh")
+        except Exception as exc:  # trimesh raises many kinds for a bad file
+            raise ValueError(f"object {self.name!r}: cannot read mesh file {path} ({type(exc).__name__}: {exc}); "
+                             "give an OBJ, STL, PLY or GLB triangle mesh") from exc
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise ValueError(f"object {self.name!r}: {path} holds no triangles; give an OBJ, STL, PLY or GLB "
+                             "triangle mesh")
+        return mesh
+
+    def asset(self, *, max_hull_vertices: int = MAX_HULL_VERTICES) -> ObjectAsset:
+        """The object at its nominal size, checked: a clean closed surface with volume."""
+        mesh = self.load_mesh()
+        if not np.isfinite(mesh.vertices).all():
+            raise ValueError(f"object {self.name!r}: the mesh has non-finite vertices")
+        extent = float(np.max(mesh.extents)) if len(mesh.vertices) else 0.0
+        if not extent > 0.0:
+            raise ValueError(f"object {self.name!r}: the mesh has no extent (all vertices coincide)")
+        mesh.apply_scale(self.nominal_size / extent)
+        mesh.apply_translation(-mesh.bounds.mean(axis=0))
+        validate_mesh(mesh, self.name)
+        smallest = float(np.min(mesh.extents))
+        if smallest < 1e-3 * self.nominal_size or abs(float(mesh.volume)) < 1e-6 * self.nominal_size**3:
+            raise ValueError(f"object {self.name!r}: the mesh is degenerate (extents {np.round(mesh.extents, 5)} m, "
+                             f"volume {abs(float(mesh.volume)):.3g} m^3 at nominal size): flat or line-like, it has "
+                             "no volume to grasp")
+        if mesh.volume < 0:
+            mesh.invert()  # inward-facing winding: the renderer needs outward normals
+        return ObjectAsset(name=self.name, mesh=mesh, hull_vertices=convex_hull_vertices(mesh, max_hull_vertices),
+                           nominal_size=self.nominal_size, scales=self.scales, soft=self.soft)

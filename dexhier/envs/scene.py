@@ -36,6 +36,7 @@ from dexhier.envs.objects import (
     PRIMITIVE_KINDS,
     TRAIN_OBJECTS,
     ObjectAsset,
+    ObjectSpec,
     make_object,
 )
 
@@ -62,6 +63,8 @@ class SceneConfig:
     Args:
         objects: object names (``dexhier.envs.objects.ALL_OBJECTS``); every scale in each
             object's list becomes a variant.
+        user_objects: the user's own objects (:class:`~dexhier.envs.objects.ObjectSpec`, or
+            mappings of its fields, as hydra gives them), loaded after ``objects``.
         scale_jitter: each variant's scale is its listed scale plus U(-j, j), drawn once per
             scene from ``seed`` (mesh geoms cannot be rescaled per world at run time).
         seed: seed of the jitter draw.
@@ -98,6 +101,7 @@ class SceneConfig:
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS
+    user_objects: tuple[ObjectSpec, ...] = ()
     scale_jitter: float = 0.025
     seed: int = 0
     hand: HandConfig = field(default_factory=HandConfig)
@@ -115,13 +119,16 @@ class SceneConfig:
     group_candidates: bool | None = None
 
     def __post_init__(self) -> None:
-        if not self.objects:
-            raise ValueError("SceneConfig.objects is empty; name at least one object")
+        specs = tuple(o if isinstance(o, ObjectSpec) else ObjectSpec.from_mapping(dict(o)) for o in self.user_objects)
+        object.__setattr__(self, "user_objects", specs)
+        if not self.objects and not specs:
+            raise ValueError("SceneConfig.objects is empty; name at least one object (or give user_objects)")
         unknown = [o for o in self.objects if o not in ALL_OBJECTS]
         if unknown:
-            raise ValueError(f"SceneConfig.objects: unknown {unknown}; choose from {ALL_OBJECTS}")
-        if len(set(self.objects)) != len(self.objects):
-            raise ValueError(f"SceneConfig.objects has duplicates: {self.objects}")
+            raise ValueError(f"SceneConfig.objects: unknown {unknown}; choose from {ALL_OBJECTS}"
+                             " (a mesh of your own goes in user_objects)")
+        if len(set(self.object_names)) != len(self.object_names):
+            raise ValueError(f"SceneConfig.objects and user_objects have duplicate names: {self.object_names}")
         if not 0 <= self.scale_jitter < 0.5:
             raise ValueError(f"SceneConfig.scale_jitter must be in [0, 0.5), got {self.scale_jitter}")
         if self.timestep <= 0 or self.iterations < 1 or self.ls_iterations < 1:
@@ -135,6 +142,11 @@ class SceneConfig:
                              f"the issue's budget is {MAX_HULL_VERTICES}), got {self.hull_vertices}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError(f"SceneConfig.cone must be 'pyramidal' or 'elliptic', got {self.cone!r}")
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        """Every object's name: the built-ins, then the user's objects."""
+        return (*self.objects, *(o.name for o in self.user_objects))
 
     def groups_candidates(self, device: str) -> bool:
         """Whether the narrow phase runs on type-sorted candidates on ``device``."""
@@ -305,7 +317,7 @@ def _set_variant(spec: mujoco.MjSpec, v: Variant, asset: ObjectAsset, kinds: tup
 
 def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]:
     out = []
-    for name in cfg.objects:
+    for name in cfg.object_names:
         # Seeded per object, so a variant's scale does not depend on which objects are loaded
         # with it (one grasp cache serves every subset).
         rng = np.random.default_rng([cfg.seed, zlib.crc32(name.encode())])
@@ -321,6 +333,7 @@ def build_scene(cfg: SceneConfig | None = None) -> Scene:
     """Builds the scene for ``cfg`` (one compile per variant to read its model rows)."""
     cfg = cfg or SceneConfig()
     assets = {name: make_object(name, max_hull_vertices=cfg.hull_vertices) for name in cfg.objects}
+    assets.update({o.name: o.asset(max_hull_vertices=cfg.hull_vertices) for o in cfg.user_objects})
     variants = _variants(cfg, assets)
     kinds = tuple(k for k in OBJECT_GEOM_KINDS if any(v.kind == k for v in variants))
     meshes = {}
