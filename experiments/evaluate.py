@@ -1,13 +1,13 @@
 """Evaluate the hierarchy, the heuristic planner and the from-scratch baseline, each from the
 noisy state (stage 1) and the estimated state (stage 2), on the SO(3), Single and Multi
 protocols, over the seeds given (a list of checkpoints per option); robustness sweeps
-(observation noise, physics randomization, held-out objects); a rollout GIF with the estimated
+(observation noise, physics randomization, held-out objects); a rendered rollout video with the estimated
 pose beside the true one; and the paper's figures from whatever runs exist.
 
 Writes under ``out_dir``: results.md/.csv (every row, per seed) and results_stages.md (stage 1
 beside stage 2); table1.md/.csv (Table I: success stage 1 → stage 2 and the smoothness figures,
 ours vs the baseline, mean ± std over seeds, the paper's numbers beside); sweep_<name>.csv/.md/.png;
-rollout.gif; fig3_speedup.md/.csv and fig3_<noise>.png (Fig. 3, from the runs' training curves);
+rollout.mp4; fig3_speedup.md/.csv and fig3_<noise>.png (Fig. 3, from the runs' training curves);
 fig6_ablation and fig6_ladder .md/.csv/.png (Fig. 6, collated from run folders); curve_<key>.png.
 What is missing (a checkpoint, a run, a cell) is listed in the Markdown, never guessed.
 
@@ -20,7 +20,7 @@ What is missing (a checkpoint, a run, a cell) is listed in the Markdown, never g
         'training_curves.hierarchy=[runs/train_planner/*]' 'training_curves.baseline=[runs/train_baseline/*]' \
         'fig6.planner_runs=[runs/sweeps/<ablation>/*,runs/sweeps/<ladder>/*]' 'fig6.estimator_runs=[runs/fig6_estimators/*]'
 
-The sweeps and the GIF use the first seed's checkpoints.
+The sweeps and the video use the first seed's checkpoints.
 """
 
 from __future__ import annotations
@@ -37,14 +37,14 @@ from stages.evaluation import with_goal, write_paper_table, write_stage_table, w
 from stages.plots import CurvesConfig, plot_curves, pyplot, training_curves
 from stages.runner import check_device, quiet_warp
 from stages.sweeps import CollationConfig, collate_fig6, run_sweeps, sweeps_config, write_fig6
-from stages.video import VideoConfig, record_rollout, write_gif
+from stages.video import VideoConfig, write_rollout_video
 from tqdm.auto import tqdm
 
 from dexhier.objectives.config_utils import dataclass_from, plain
 
 
 def _table(cfg: DictConfig, device, out: Path) -> tuple[dict, dict[str, str]]:
-    """Every seed's table rows; returns the first seed's contenders (for the sweeps and the GIF)
+    """Every seed's table rows; returns the first seed's contenders (for the sweeps and the video)
     and the missing contenders (name → the option that would give them)."""
     names, rows, first, missing = list(cfg.contenders), [], {}, {}
     for seed in range(seed_count(cfg)):
@@ -60,7 +60,7 @@ def _table(cfg: DictConfig, device, out: Path) -> tuple[dict, dict[str, str]]:
                 rows.append({"policy": figures.pop("policy"), "protocol": protocol, "state": figures.pop("state"),
                              "seed": seed, **figures})  # fmt: skip
     if not rows:
-        warnings.warn("no checkpoint given (and allow_untrained=false): no table, sweeps or GIF", stacklevel=2)
+        warnings.warn("no checkpoint given (and allow_untrained=false): no table, sweeps or video", stacklevel=2)
         return first, missing
     _, md_path = write_table(rows, out, missing=missing)
     stages_path = write_stage_table(rows, out)
@@ -70,21 +70,19 @@ def _table(cfg: DictConfig, device, out: Path) -> tuple[dict, dict[str, str]]:
     return first, missing
 
 
-def _video(cfg: DictConfig, contenders, missing, out: Path, plt, device) -> None:
+def _video(cfg: DictConfig, contenders, missing, out: Path, device) -> None:
     video = dataclass_from(VideoConfig, cfg.video)
     if not video.enabled:
-        return
-    if plt is None:
-        warnings.warn("plots are off (or matplotlib is missing): no rollout.gif", stacklevel=2)
         return
     if video.contender not in contenders:
         if video.contender in missing:
             warnings.warn(f"video.contender={video.contender!r} is missing (needs {missing[video.contender]}): "
-                          "no rollout.gif", stacklevel=2)  # fmt: skip
+                          "no rollout video", stacklevel=2)  # fmt: skip
             return
         raise ValueError(f"video.contender={video.contender!r} is not built; built: {sorted(contenders)}")
-    frames = record_rollout(contenders[video.contender], plain(cfg.env), video, device=device, seed=int(cfg.seed))
-    print(f"[dexhier] evaluate: {write_gif(plt, frames, out / 'rollout.gif', video)}")
+    path = write_rollout_video(contenders[video.contender], plain(cfg.env), video, out / "rollout.mp4",
+                               device=device, seed=int(cfg.seed))  # fmt: skip
+    print(f"[dexhier] evaluate: {path}")
 
 
 def _sweeps(cfg: DictConfig, contenders, out: Path, plt) -> None:
@@ -119,7 +117,7 @@ def main(cfg: DictConfig) -> None:
     contenders, missing = _table(cfg, device, out)
     if contenders:
         _sweeps(cfg, contenders, out, plt)
-        _video(cfg, contenders, missing, out, plt, device)
+        _video(cfg, contenders, missing, out, device)
     _figures(cfg, device, out, plt)
     if plt is not None and cfg.curve_runs:
         for key in cfg.curve_keys:

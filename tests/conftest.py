@@ -23,3 +23,14 @@ def pytest_collection_modifyitems(config, items):
 def device() -> str:
     """The device tests run on: CUDA when present, else the CPU."""
     return "cuda" if _cuda_available() else "cpu"
+
+
+def has_gl() -> bool:
+    """Whether MuJoCo's OpenGL renderer has a backend here (the rendered-video tests need one)."""
+    from dexhier.render.video import select_gl_backend
+
+    try:
+        select_gl_backend()
+    except RuntimeError:
+        return False
+    return True

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import has_gl
 from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 
@@ -51,18 +52,8 @@ def evaluated(tmp_path_factory) -> Path:
     evaluate_skill.main(_compose(
         f"out_dir={out}", "progress=false", "plots=true", f"axes={AXIS_IDS}", f"episode_length={STEPS}",
         f"objects=[{','.join(OBJECTS.values())}]", f"video.steps={VIDEO_STEPS}", "video.width=64",
-        "video.height=48", f"video.enabled={_has_gl()}"))  # fmt: skip
+        "video.height=48", f"video.enabled={has_gl()}"))  # fmt: skip
     return out
-
-
-def _has_gl() -> bool:
-    from dexhier.render.video import select_gl_backend
-
-    try:
-        select_gl_backend()
-    except RuntimeError:
-        return False
-    return True
 
 
 def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
@@ -83,7 +74,7 @@ def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
         assert f"| {skill} | train | **train mean** |" in table
         assert f"| {skill} | held-out | **held-out mean** |" in table
     assert (evaluated / "skill.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    if not _has_gl():
+    if not has_gl():
         pytest.skip("no OpenGL backend for MuJoCo's renderer: install libegl1 and libgl1-mesa-dri, or libosmesa6")
     for skill in SKILLS:  # one rendered video per commanded axis
         videos = sorted(p.name for p in evaluated.glob(f"skill_{skill}_*"))

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import has_gl
 from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 
@@ -56,7 +57,8 @@ def evaluated(tmp_path_factory) -> Path:
     """One tiny end-to-end ``evaluate.py`` run (2 worlds x 3 steps per row, smoke networks)."""
     out = tmp_path_factory.mktemp("evaluate")
     cmd = [sys.executable, str(EXPERIMENTS / "evaluate.py"), f"out_dir={out}", "episodes=2", "episode_length=3",
-           "protocols=[so3]", "progress=false", f"video.steps={VIDEO_STEPS}", "video.dpi=30", "plots=true"]  # fmt: skip
+           "protocols=[so3]", "progress=false", f"video.steps={VIDEO_STEPS}", "video.width=64", "video.height=48",
+           f"video.enabled={has_gl()}", "plots=true"]  # fmt: skip
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     return out
@@ -97,11 +99,20 @@ def test_sweep_writes_csv_and_png_with_a_row_per_level_and_contender(evaluated, 
         assert held["objects"].split("+") == list(HELDOUT_OBJECTS)
 
 
-def test_rollout_gif_has_one_frame_per_step(evaluated):
-    from PIL import Image
+def test_rollout_video_has_one_frame_per_step(evaluated):
+    if not has_gl():
+        pytest.skip("no OpenGL backend for MuJoCo's renderer: install libegl1 and libgl1-mesa-dri, or libosmesa6")
+    videos = list(evaluated.glob("rollout.*"))
+    assert [v.name for v in videos] in (["rollout.mp4"], ["rollout.gif"])
+    if videos[0].suffix == ".gif":
+        from PIL import Image
 
-    with Image.open(evaluated / "rollout.gif") as gif:
-        assert gif.n_frames == VIDEO_STEPS
+        with Image.open(videos[0]) as gif:
+            assert gif.n_frames == VIDEO_STEPS
+    else:
+        import imageio.v3 as iio
+
+        assert sum(1 for _ in iio.imiter(videos[0])) == VIDEO_STEPS
 
 
 def test_physics_levels_scale_the_ranges_about_their_centres():

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import has_gl
 from hydra import compose, initialize_config_dir
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,19 +42,9 @@ def runs(tmp_path_factory):
     return tmp_path_factory.mktemp("runs")
 
 
-def _has_gl() -> bool:
-    from dexhier.render.video import select_gl_backend
-
-    try:
-        select_gl_backend()
-    except RuntimeError:
-        return False
-    return True
-
-
 def test_teacher_smoke_logs_rewards_and_checkpoints(runs):
     out = runs / "teacher"
-    video = ["video_every=2", "video_steps=3"] if _has_gl() else []  # a rendered rollout at iteration 2
+    video = ["video_every=2", "video_steps=3"] if has_gl() else []  # a rendered rollout at iteration 2
     result = run_stage(_cfg("train_skill_teacher", out, *video), build_teacher_stage)
     assert result.iterations == 3 and not result.stopped_early
     row = result.curve[-1]

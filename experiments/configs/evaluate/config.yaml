@@ -26,7 +26,7 @@ contenders:                   # table rows, <policy>/<state>: stage 1 (noisy) an
   - heuristic/estimate        # the heuristic planner on the estimator's pose
   - baseline/noisy
   - baseline/estimate         # the baseline fed its own estimator's pose (baseline_estimator_checkpoint)
-plots: auto                   # auto (if matplotlib) | true | false (also turns the GIF off)
+plots: auto                   # auto (if matplotlib) | true | false
 
 sweeps:                       # robustness sweeps (stages/sweeps.py): sweep_<name>.csv/.md/.png
   contenders: [hierarchy/noisy, heuristic/noisy, baseline/noisy]
@@ -46,16 +46,11 @@ sweeps:                       # robustness sweeps (stages/sweeps.py): sweep_<nam
       train: [cylinder_short, cylinder_square, cylinder_tall, tennis_ball, apple, piggy_bank]
       heldout: [soft_cube, tiny_cube, lemon, ball_with_holes, squishy_ball, tennis_ball]
 
-video:                        # rollout.gif (stages/video.py): true pose solid, estimate dashed
-  enabled: true
+video:                        # rollout.mp4 (stages/video.py): rendered, goal and estimate as ghosts
+  enabled: true               # needs an OpenGL backend for MuJoCo (EGL or OSMesa)
   contender: hierarchy/estimate
   protocol: so3
   steps: 60
-  fps: 10
-  dpi: 80
-  size: 4.0
-  axis_length: 0.04           # m
-  view_radius: 0.1            # m, half-width of the plotted cube
   progress: ${progress}
 training_curves:              # Fig. 3 (stages/plots.py): success vs agent steps, one plot per noise level
   hierarchy: []               # train_planner run folders, globs or record names (curve.csv + config.yaml), e.g. [runs/train_planner/*]

@@ -1,6 +1,6 @@
 # @package _global_
 # CPU smoke: 4 episodes of 10 steps per row, untrained tiny networks, one protocol, two levels
-# per sweep, a 6-frame GIF.
+# per sweep, a 6-frame video.
 device: cpu
 episodes: 4
 episode_length: 10
@@ -12,7 +12,8 @@ sweeps:
     levels: [0.0, 2.0]
 video:
   steps: 6
-  dpi: 50
+  width: 96
+  height: 72
 allow_untrained: true
 skill:
   options:
