@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import shutil
 import subprocess
 import sys
@@ -40,6 +41,19 @@ def _last(out: Path) -> dict:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     return tmp_path_factory.mktemp("runs")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("wandb") is None or importlib.util.find_spec("moviepy") is None,
+                    reason="needs wandb and moviepy (the video extra)")
+def test_a_training_video_lands_in_the_offline_wandb_run(tmp_path, monkeypatch):
+    if not has_gl():
+        pytest.skip("no OpenGL backend for MuJoCo's renderer: install libegl1 and libgl1-mesa-dri, or libosmesa6")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.delenv("WANDB_SWEEP_ID", raising=False)
+    run_stage(_cfg("train_skill_teacher", tmp_path, "logger=wandb", "video_every=2", "video_steps=3"),
+              build_teacher_stage)  # fmt: skip
+    videos = list(tmp_path.glob("wandb/offline-run-*/files/media/videos/rollout_*"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 0, videos
 
 
 def test_teacher_smoke_logs_rewards_and_checkpoints(runs):
