@@ -27,7 +27,7 @@ def device() -> str:
 
 def has_gl() -> bool:
     """Whether MuJoCo's OpenGL renderer has a backend here (the rendered-video tests need one)."""
-    from dexhier.render.video import select_gl_backend
+    from dexhier.envs.video import select_gl_backend
 
     try:
         select_gl_backend()

@@ -6,7 +6,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.skill_student import StudentConfig, StudentSkill
 from dexhier.modules.skill_teacher import TeacherConfig, make_teacher_skill
 from dexhier.objectives.distill import DistillConfig, SkillDistiller

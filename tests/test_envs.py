@@ -20,7 +20,7 @@ from dexhier.envs import (
 )
 from dexhier.envs.reorient import sample_goal_rotation
 from dexhier.envs.rotation import AXES
-from dexhier.modules.rotations import quat_distance, quat_to_axis_angle
+from dexhier.rotations import quat_distance, quat_to_axis_angle
 
 N = 4
 SCENE = SceneConfig(objects=("tennis_ball", "cylinder_square"))

@@ -30,7 +30,7 @@ from stages.skill_eval import (  # noqa: E402
 )
 
 from dexhier.envs.rotation import AXES  # noqa: E402
-from dexhier.modules.rotations import axis_angle_to_quat, quat_multiply  # noqa: E402
+from dexhier.rotations import axis_angle_to_quat, quat_multiply  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWarning", "ignore::DeprecationWarning")
 

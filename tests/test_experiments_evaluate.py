@@ -38,7 +38,7 @@ from dexhier.modules import (  # noqa: E402
     StateEstimator,
     make_from_scratch_actor,
 )
-from dexhier.modules.rotations import axis_angle_to_quat  # noqa: E402
+from dexhier.rotations import axis_angle_to_quat  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWarning", "ignore::DeprecationWarning")
 

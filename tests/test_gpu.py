@@ -112,9 +112,9 @@ def test_fast_math_depth_matches_the_precise_kernels():
     """DepthRendererConfig.fast_math (approximate division and sqrt) keeps the image: the same
     object masks to within a few edge pixels and depths within a few 0.01 mm quanta."""
     import trimesh
+    from helpers.scenes import random_states, scene_batch, toy_hand_scene
 
     from dexhier.render import DepthRenderer, DepthRendererConfig, sample_surface_points
-    from dexhier.render.scenes import random_states, scene_batch, toy_hand_scene
 
     mesh = trimesh.creation.cylinder(radius=0.025, height=0.07, sections=48)
     scene = toy_hand_scene(mesh)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 
-from dexhier.modules.rotations import quat_normalize
+from dexhier.rotations import quat_normalize
 
 
 def synthetic_obs(batch: int, *, seed: int = 0, steps: int = 30, depth_hw: int = 40) -> TensorDict:

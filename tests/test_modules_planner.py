@@ -12,9 +12,9 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from dexhier.axes import STOP_INDEX
 from dexhier.modules import (
     PLANNER_INPUT_SETS,
-    STOP_INDEX,
     DeployablePolicy,
     EstimatorConfig,
     HeuristicPlanner,
@@ -31,7 +31,7 @@ from dexhier.modules import (
     make_planner_critic,
     make_teacher_skill,
 )
-from dexhier.modules.rotations import axis_angle_to_quat
+from dexhier.rotations import axis_angle_to_quat
 
 SMALL = dict(hidden=(64, 64, 64))
 

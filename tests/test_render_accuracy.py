@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from helpers.scenes import random_states, reference_depth, scene_batch, toy_hand_scene
 
 from dexhier.envs.config import InHandConfig
 from dexhier.render import (
@@ -24,7 +25,6 @@ from dexhier.render import (
     depth_metrics,
     sample_surface_points,
 )
-from dexhier.render.scenes import random_states, reference_depth, scene_batch, toy_hand_scene
 
 NUM_POSES = 8
 MIN_PIXELS_FOR_IOU = 40

@@ -7,6 +7,7 @@ import pytest
 import torch
 import trimesh
 import warp as wp
+from helpers.scenes import random_states, scene_batch, toy_hand_scene
 
 from dexhier.render import (
     CameraConfig,
@@ -18,7 +19,6 @@ from dexhier.render import (
     occluders_from_mujoco,
     sample_surface_points,
 )
-from dexhier.render.scenes import random_states, scene_batch, toy_hand_scene
 
 
 @pytest.fixture(scope="module")

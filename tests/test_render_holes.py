@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from helpers.scenes import object_scene, random_states, reference_depth, scene_batch
 
 from dexhier.envs.config import HORA_DEPTH_CAMERA, InHandConfig
 from dexhier.envs.objects import ALL_OBJECTS, make_object
@@ -15,7 +16,6 @@ from dexhier.render import (
     depth_metrics,
     sample_surface_points,
 )
-from dexhier.render.scenes import object_scene, random_states, reference_depth, scene_batch
 
 POSES = 6
 

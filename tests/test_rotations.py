@@ -1,4 +1,4 @@
-"""Property tests for dexhier.modules.rotations against SciPy's float64 Rotation."""
+"""Property tests for dexhier.rotations against SciPy's float64 Rotation."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from dexhier.modules import rotations as R
+from dexhier import rotations as R
 
 _component = st.floats(-1.0, 1.0, allow_nan=False, width=32)
 _raw_quat = st.tuples(_component, _component, _component, _component).filter(

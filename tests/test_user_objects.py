@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from helpers.scenes import object_scene, random_states, reference_depth, scene_batch
 
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 from dexhier.envs.grasp_cache import GraspCache
@@ -22,7 +23,6 @@ from dexhier.render import (
     depth_metrics,
     sample_surface_points,
 )
-from dexhier.render.scenes import object_scene, random_states, reference_depth, scene_batch
 
 
 def _ring() -> trimesh.Trimesh:

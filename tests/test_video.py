@@ -1,4 +1,4 @@
-"""RGB rollout videos (``dexhier.render.video``): frames of one world, overlays where the poses
+"""RGB rollout videos (``dexhier.envs.video``): frames of one world, overlays where the poses
 are, the error without an OpenGL backend, MP4 / GIF files and TorchRL's video logging.
 
 Tests that render skip, with the message naming the system packages to install, on a machine
@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 import torch
 
-from dexhier.modules.rotations import quat_multiply
-from dexhier.render import video
-from dexhier.render.video import (
+from dexhier.envs import video
+from dexhier.envs.video import (
     RolloutRecorder,
     VideoConfig,
     frames_to_video_tensor,
     record_rollout,
     write_video,
 )
+from dexhier.rotations import quat_multiply
 
 SMALL = {"width": 96, "height": 72}
 CYLINDER = 3  # world 3 holds a cylinder (round-robin variants: 3 tennis balls, then 3 cylinders)

@@ -21,7 +21,7 @@ episode is drawn as if nothing were commanded. The env's generator is drawn at e
 Used on CUDA; on the CPU, where a host read costs nothing, TorchRL's own path runs unless
 ``always_reset=True`` (the tests compare the two). A ``TransformedEnv`` calls its base env's
 ``_reset``, not its ``maybe_reset``, so wrap an in-hand env in ``SyncFreeResetEnv`` (as
-``dexhier.objectives.env_stack.make_env_stack`` does) to keep the stack sync-free too.
+``dexhier.training.env_stack.make_env_stack`` does) to keep the stack sync-free too.
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs import TransformedEnv
+
+from dexhier import keys
 
 
 class SyncFreeAutoReset:
@@ -55,10 +57,10 @@ class SyncFreeAutoReset:
         always = self.always_reset if self.always_reset is not None else self.device.type == "cuda"
         if not always:
             return super().maybe_reset(tensordict)
-        if self.reset_keys != ["_reset"] or "done" not in tensordict.keys():
+        if self.reset_keys != [keys.RESET] or keys.DONE not in tensordict.keys():
             raise RuntimeError(f"{type(self).__name__} needs one root done key 'done' (reset keys {self.reset_keys})")
-        done = tensordict.get("done")
-        reset_td = self._reset(tensordict.empty().set("_reset", done.clone()))
+        done = tensordict.get(keys.DONE)
+        reset_td = self._reset(tensordict.empty().set(keys.RESET, done.clone()))
         return _merge(tensordict, reset_td, done.reshape(done.shape[0]))
 
 
@@ -89,7 +91,7 @@ class SyncFreeResetEnv(SyncFreeAutoReset, TransformedEnv):
 def _merge(tensordict: TensorDictBase, reset_td: TensorDictBase, mask: torch.Tensor) -> TensorDictBase:
     """``tensordict`` with the rows of ``mask`` taken from ``reset_td``, key by key (in place)."""
     old = set(tensordict.keys(True, True))
-    for key in set(reset_td.keys(True, True)) - {"_reset"}:
+    for key in set(reset_td.keys(True, True)) - {keys.RESET}:
         fresh = reset_td.get(key)
         value = tensordict.get(key) if key in old else torch.zeros_like(fresh)
         m = mask.reshape(mask.shape[0], *([1] * (fresh.ndim - 1)))

@@ -17,6 +17,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from dexhier import keys
 from dexhier.envs.allegro import JOINT_RANGES, NUM_JOINTS
 from dexhier.envs.auto_reset import SyncFreeAutoReset
 from dexhier.envs.config import CANONICAL_POSE, HAND_CENTRE, InHandConfig
@@ -27,7 +28,7 @@ from dexhier.envs.metrics import METRIC_NAMES, SubstepMetrics
 from dexhier.envs.randomization import DomainRandomizer
 from dexhier.envs.scene import build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
-from dexhier.modules.rotations import axis_angle_to_quat, quat_multiply
+from dexhier.rotations import axis_angle_to_quat, quat_multiply
 from dexhier.specs import real_box
 
 PRIV_DIM = 9  # object position (3), scale, mass, friction, centre-of-mass offset (3)
@@ -102,7 +103,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         self._reward, self._success = z(), z(dtype=torch.bool)
         self._terminated, self._truncated, self._faults = (z(dtype=torch.bool) for _ in range(3))
         self._terms = z(len(self._reward_terms))
-        self._obs = {k: z(w) for k, w in (("joint_pos", 16), ("object_pos_obs", 3), ("object_quat_obs", 4))}
+        self._obs = {k: z(w) for k, w in ((keys.JOINT_POS, 16), (keys.OBJECT_POS_OBS, 3), (keys.OBJECT_QUAT_OBS, 4))}
         self.fault_count = torch.zeros((), dtype=torch.long, device=dev)
         self.camera = EnvDepthCamera(self.sim, cfg, self._gen) if cfg.depth else None
         self._make_spec()
@@ -131,22 +132,23 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         n = self.batch_size
         vec = lambda w: real_box((*n, w), device=self.device)  # noqa: E731
         info = {k: vec(1) for k in (*self._reward_terms, *METRIC_NAMES)}
-        info["sim_faults"] = Unbounded(shape=(*n, 1), dtype=torch.long, device=self.device)
+        info[keys.SIM_FAULTS[1]] = Unbounded(shape=(*n, 1), dtype=torch.long, device=self.device)
         obs = {
-            "joint_pos": vec(16), "joint_target": vec(16), "object_pos": vec(3), "object_quat": vec(4),
-            "object_pos_obs": vec(3), "object_quat_obs": vec(4), "priv_info": vec(PRIV_DIM),
-            "success": Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device),
-            "info": Composite(info, shape=n, device=self.device),
+            keys.JOINT_POS: vec(16), keys.JOINT_TARGET: vec(16), keys.OBJECT_POS: vec(3), keys.OBJECT_QUAT: vec(4),
+            keys.OBJECT_POS_OBS: vec(3), keys.OBJECT_QUAT_OBS: vec(4), keys.PRIV_INFO: vec(PRIV_DIM),
+            keys.SUCCESS: Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device),
+            keys.INFO: Composite(info, shape=n, device=self.device),
         }
         if self.camera is not None:
             cam = self.config.depth_renderer.camera
-            obs["depth"] = real_box((*n, 1, cam.height, cam.width), device=self.device, low=0.0)
+            obs[keys.DEPTH] = real_box((*n, 1, cam.height, cam.width), device=self.device, low=0.0)
         obs.update(self._task_specs())
         self.observation_spec = Composite(obs, shape=n, device=self.device)
         self.action_spec = Bounded(-1.0, 1.0, shape=(*n, 16), device=self.device)
         self.reward_spec = real_box((*n, 1), device=self.device)
         flag = lambda: Categorical(2, shape=(*n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
-        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=n, device=self.device)
+        self.done_spec = Composite({keys.DONE: flag(), keys.TERMINATED: flag(), keys.TRUNCATED: flag()}, shape=n,
+                                   device=self.device)
 
     # -- the two captured functions ---------------------------------------------------------------
     def _reset_masked(self) -> None:
@@ -213,11 +215,11 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         cfg, sim = self.config, self.sim
         q = sim.data.qpos[:, :16]
         noise = 2.0 * torch.rand(q.shape, generator=self._gen, device=self.device) - 1.0
-        self._obs["joint_pos"].copy_(q + cfg.joint_noise * noise)
+        self._obs[keys.JOINT_POS].copy_(q + cfg.joint_noise * noise)
         pos, quat = sim.object_pose()
-        self._obs["object_pos_obs"].copy_(pos + cfg.object_pos_noise * torch.randn(pos.shape, generator=self._gen, device=self.device))
+        self._obs[keys.OBJECT_POS_OBS].copy_(pos + cfg.object_pos_noise * torch.randn(pos.shape, generator=self._gen, device=self.device))
         rotvec = cfg.object_rot_noise * torch.randn(pos.shape, generator=self._gen, device=self.device)
-        self._obs["object_quat_obs"].copy_(quat_multiply(axis_angle_to_quat(rotvec), quat))
+        self._obs[keys.OBJECT_QUAT_OBS].copy_(quat_multiply(axis_angle_to_quat(rotvec), quat))
         if self.camera is not None:
             # mj_step leaves geom poses from before its last integration, and a reset leaves
             # them at the old state: bring the hand's occluders to the object's instant
@@ -232,18 +234,18 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         priv = torch.cat([pos, (2.0 * physics - self._priv_hi - self._priv_lo) * self._priv_inv_width], dim=-1)
         info = {k: self._terms[:, i:i + 1] for i, k in enumerate(self._reward_terms)}
         info.update({k: v[:, None] for k, v in self.metrics.as_dict().items()})
-        info["sim_faults"] = self._faults[:, None].long()
+        info[keys.SIM_FAULTS[1]] = self._faults[:, None].long()
         out = {
-            "joint_pos": self._obs["joint_pos"], "joint_target": self._target, "object_pos": pos,
-            "object_quat": quat, "object_pos_obs": self._obs["object_pos_obs"],
-            "object_quat_obs": self._obs["object_quat_obs"], "priv_info": priv,
-            "success": self._success[:, None], "info": info,
-            "reward": self._reward[:, None],
-            "terminated": self._terminated[:, None], "truncated": self._truncated[:, None],
-            "done": (self._terminated | self._truncated)[:, None],
+            keys.JOINT_POS: self._obs[keys.JOINT_POS], keys.JOINT_TARGET: self._target, keys.OBJECT_POS: pos,
+            keys.OBJECT_QUAT: quat, keys.OBJECT_POS_OBS: self._obs[keys.OBJECT_POS_OBS],
+            keys.OBJECT_QUAT_OBS: self._obs[keys.OBJECT_QUAT_OBS], keys.PRIV_INFO: priv,
+            keys.SUCCESS: self._success[:, None], keys.INFO: info,
+            keys.REWARD: self._reward[:, None],
+            keys.TERMINATED: self._terminated[:, None], keys.TRUNCATED: self._truncated[:, None],
+            keys.DONE: (self._terminated | self._truncated)[:, None],
         }
         if self.camera is not None:
-            out["depth"] = self.camera.depth
+            out[keys.DEPTH] = self.camera.depth
         out.update(self._task_obs())
         # Clone: the buffers are overwritten by the next step, the collector keeps these.
         return TensorDict(out, batch_size=n, device=self.device).clone()
@@ -255,9 +257,9 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         ``state_spec``); everything else in ``tensordict`` (observations carried over from a
         step, say) is not read.
         """
-        partial = tensordict is not None and "_reset" in tensordict.keys()
+        partial = tensordict is not None and keys.RESET in tensordict.keys()
         if partial:
-            self._reset_mask.copy_(tensordict.get("_reset").reshape(self.batch_size))
+            self._reset_mask.copy_(tensordict.get(keys.RESET).reshape(self.batch_size))
         else:
             self._reset_mask.fill_(True)
         inputs = self._apply_reset_options(tensordict)
@@ -265,7 +267,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         if self.config.stagger_episodes and not partial:
             # outside the captured reset: its buffers keep their addresses, only the values change
             self._steps.random_(0, self.config.episode_length, generator=self._gen)
-        return self._output().exclude("reward").update(inputs)
+        return self._output().exclude(keys.REWARD).update(inputs)
 
     def _apply_reset_options(self, tensordict: TensorDict | None) -> dict[str, torch.Tensor]:
         """Read the caller's reset inputs from ``tensordict`` into the task's buffers (raising
@@ -278,7 +280,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         return {}
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
-        self._action.copy_(tensordict.get("action"))
+        self._action.copy_(tensordict.get(keys.ACTION))
         self._run_step()
         return self._output()
 

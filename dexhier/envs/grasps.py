@@ -32,7 +32,7 @@ from dexhier.envs.grasp_cache import GraspCache, set_grasp_qpos
 from dexhier.envs.objects import ALL_OBJECTS, ObjectSpec
 from dexhier.envs.scene import SceneConfig, build_scene
 from dexhier.envs.sim import BatchedSim, SimConfig
-from dexhier.modules.rotations import quat_normalize
+from dexhier.rotations import quat_normalize
 
 
 @dataclass(frozen=True)

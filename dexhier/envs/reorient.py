@@ -38,11 +38,12 @@ from dataclasses import dataclass
 import torch
 from torchrl.data import Unbounded
 
+from dexhier import keys
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
 from dexhier.envs.metrics import PENALTY_TERMS, PENALTY_WEIGHTS, penalty_terms
 from dexhier.envs.rotation import AXES
-from dexhier.modules.rotations import (
+from dexhier.rotations import (
     axis_angle_to_quat,
     quat_distance,
     quat_multiply,
@@ -144,9 +145,9 @@ class ReorientEnv(InHandEnv):
 
     def _task_specs(self) -> dict:
         n = self.batch_size
-        return {"goal_quat": real_box((*n, 4), device=self.device, low=-1.0, high=1.0),
-                "goal_distance": real_box((*n, 1), device=self.device, low=0.0),
-                "goal_reached": Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device)}
+        return {keys.GOAL_QUAT: real_box((*n, 4), device=self.device, low=-1.0, high=1.0),
+                keys.GOAL_DISTANCE: real_box((*n, 1), device=self.device, low=0.0),
+                keys.GOAL_REACHED: Unbounded(shape=(*n, 1), dtype=torch.bool, device=self.device)}
 
     def _task_reset(self, mask: torch.Tensor) -> None:
         _, quat = self.sim.object_pose()
@@ -173,5 +174,5 @@ class ReorientEnv(InHandEnv):
             self._terminated.logical_or_(success)
 
     def _task_obs(self) -> dict[str, torch.Tensor]:
-        return {"goal_quat": self._goal, "goal_distance": self._distance[:, None],
-                "goal_reached": self._reached[:, None]}
+        return {keys.GOAL_QUAT: self._goal, keys.GOAL_DISTANCE: self._distance[:, None],
+                keys.GOAL_REACHED: self._reached[:, None]}

@@ -36,14 +36,16 @@ from dataclasses import dataclass
 import torch
 from torchrl.data import Bounded, Categorical, Composite
 
+from dexhier import keys
+from dexhier.axes import NUM_ROTATION_AXES, axis_vectors
 from dexhier.envs.base import InHandEnv
 from dexhier.envs.config import InHandConfig
 from dexhier.envs.metrics import PENALTY_TERMS, penalty_terms
 from dexhier.specs import real_box
 
-COMMANDED_AXIS = "commanded_axis_id"  # reset input: the caller's axis per world
+COMMANDED_AXIS = keys.COMMANDED_AXIS_ID  # reset input: the caller's axis per world
 DRAW = -1  # the commanded-axis value "draw one from RotationConfig.axes"
-AXES = torch.tensor([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=torch.float32)
+AXES = axis_vectors()[:NUM_ROTATION_AXES]  # [6, 3]: +x, -x, +y, -y, +z, -z
 
 
 @dataclass(frozen=True)
@@ -95,8 +97,8 @@ class RotationEnv(InHandEnv):
 
     def _task_specs(self) -> dict:
         n = self.batch_size
-        return {"rot_axis": real_box((*n, 3), device=self.device, low=-1.0, high=1.0),
-                "rot_axis_id": Categorical(6, shape=n, device=self.device)}
+        return {keys.ROT_AXIS: real_box((*n, 3), device=self.device, low=-1.0, high=1.0),
+                keys.ROT_AXIS_ID: Categorical(NUM_ROTATION_AXES, shape=n, device=self.device)}
 
     def _make_spec(self) -> None:
         super()._make_spec()
@@ -142,4 +144,4 @@ class RotationEnv(InHandEnv):
         self._reward.copy_(terms.sum(-1))
 
     def _task_obs(self) -> dict[str, torch.Tensor]:
-        return {"rot_axis": self._axes[self._axis_id], "rot_axis_id": self._axis_id}
+        return {keys.ROT_AXIS: self._axes[self._axis_id], keys.ROT_AXIS_ID: self._axis_id}

@@ -22,7 +22,7 @@ import warp as wp
 from dexhier.envs.bridge import WarpViews
 from dexhier.envs.narrowphase import enable_grouped_candidates
 from dexhier.envs.scene import VARIANT_FIELDS, Scene
-from dexhier.modules.rotations import quat_rotate
+from dexhier.rotations import quat_rotate
 
 log = logging.getLogger(__name__)
 

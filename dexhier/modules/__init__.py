@@ -1,12 +1,10 @@
 """dexhier.modules: TensorDictModules of the hierarchy (skill, planner, estimator, baselines).
 
-Key names and shapes follow DESIGN.md (see ``keys``); every public class documents its
+Key names and shapes are those of ``dexhier.keys``; every public class documents its
 ``in_keys``/``out_keys``. Composite planner actors need
 ``tensordict.nn.set_composite_lp_aggregate(False).set()``; ``make_planner_actor`` calls it.
 """
 
-from dexhier.modules import keys, rotations
-from dexhier.modules.axes import NUM_PLAN_AXES, PLAN_AXIS_NAMES, STOP_INDEX, axis_index_to_vector
 from dexhier.modules.baselines import (
     FromScratchConfig,
     FromScratchNet,
@@ -43,13 +41,12 @@ from dexhier.modules.skill_teacher import (
 from dexhier.modules.transformer import SequenceEncoder
 
 __all__ = [
-    "NUM_PLAN_AXES", "PLANNER_INPUT_SETS", "PLAN_AXIS_NAMES", "STOP_INDEX", "DeployablePolicy",
+    "PLANNER_INPUT_SETS", "DeployablePolicy",
     "DepthEncoder", "DepthEncoderConfig", "EstimatorConfig", "FromScratchConfig", "FromScratchNet",
     "HeuristicPlanner", "HierarchicalPolicy", "IndependentNormal", "LearnedScale", "PlannerConfig",
     "PlannerFeatures", "PlannerNet", "PlannerStateSource", "SequenceEncoder", "StateEstimator",
     "StudentConfig", "StudentSkill", "SyncFreeCategorical", "TeacherConfig", "TeacherSkill", "TeacherSkillNet",
-    "axis_index_to_vector", "build_mlp", "combine_actions", "export_policy", "history_bytes",
-    "keys", "make_depth_embedding_module", "make_from_scratch_actor", "make_planner_actor",
+    "build_mlp", "combine_actions", "export_policy", "history_bytes",
+    "make_depth_embedding_module", "make_from_scratch_actor", "make_planner_actor",
     "make_planner_critic", "make_skill_ppo_actor", "make_teacher_critic", "make_teacher_skill",
-    "rotations",
 ]  # fmt: skip

@@ -18,18 +18,18 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.modules import ProbabilisticActor
 
-from dexhier.modules import keys
-from dexhier.modules.axes import NUM_ROTATION_AXES, STOP_INDEX, axis_vectors
+from dexhier import keys
+from dexhier.axes import NUM_ROTATION_AXES, STOP_INDEX, axis_vectors
 from dexhier.modules.depth_encoder import DepthEncoder, DepthEncoderConfig
 from dexhier.modules.history import last_steps
 from dexhier.modules.networks import build_mlp, check_activation, check_widths
-from dexhier.modules.rotations import (
+from dexhier.modules.skill_ppo import make_skill_ppo_actor
+from dexhier.rotations import (
     axis_angle_to_quat,
     quat_distance,
     quat_multiply,
     quat_to_rot6d,
 )
-from dexhier.modules.skill_ppo import make_skill_ppo_actor
 
 BASELINE_LOC = ("baseline", "loc")
 BASELINE_SCALE = ("baseline", "scale")

@@ -30,7 +30,7 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.hierarchical import HierarchicalPolicy
 from dexhier.modules.recurrent import IS_INIT
 

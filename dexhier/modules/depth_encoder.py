@@ -18,7 +18,7 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.networks import ACTIVATIONS, check_activation
 
 

@@ -40,10 +40,10 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.envs.transforms import TensorDictPrimer
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.recurrent import make_window_primer, next_key, push_window, read_window
-from dexhier.modules.rotations import quat_multiply, quat_normalize, quat_to_rot6d, rot6d_to_quat
 from dexhier.modules.transformer import SequenceEncoder
+from dexhier.rotations import quat_multiply, quat_normalize, quat_to_rot6d, rot6d_to_quat
 
 FEATURE_WINDOW = ("estimate", "features")
 POSE_HISTORY = ("history", "estimate", "pose")

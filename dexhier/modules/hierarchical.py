@@ -52,8 +52,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.transforms import TensorDictPrimer
 from torchrl.modules import ProbabilisticActor
 
-from dexhier.modules import keys
-from dexhier.modules.axes import STOP_INDEX, axis_index_to_vector
+from dexhier import keys
+from dexhier.axes import STOP_INDEX, axis_index_to_vector
 from dexhier.modules.planner import PlannerStateSource
 from dexhier.modules.planner_inputs import (
     HIST_PREV_AXIS,

@@ -39,8 +39,8 @@ from tensordict.nn import (
 from torch import nn
 from torchrl.modules import ProbabilisticActor
 
-from dexhier.modules import keys
-from dexhier.modules.axes import NUM_PLAN_AXES
+from dexhier import keys
+from dexhier.axes import NUM_PLAN_AXES
 from dexhier.modules.categorical import SyncFreeCategorical
 from dexhier.modules.gaussian import IndependentNormal, LearnedScale
 from dexhier.modules.networks import build_mlp

@@ -46,11 +46,11 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
-from dexhier.modules import keys
-from dexhier.modules.axes import NUM_PLAN_AXES
+from dexhier import keys
+from dexhier.axes import NUM_PLAN_AXES
 from dexhier.modules.history import last_steps
 from dexhier.modules.networks import check_activation, check_widths
-from dexhier.modules.rotations import quat_conjugate, quat_multiply, quat_to_rot6d
+from dexhier.rotations import quat_conjugate, quat_multiply, quat_to_rot6d
 
 PLANNER_INPUT_SETS: tuple[str, ...] = ("quat_diff", "position", "history", "plan_actions", "proprioception")
 

@@ -22,7 +22,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from tensordict.utils import NestedKey
 from torchrl.modules import ProbabilisticActor
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.gaussian import IndependentNormal, LearnedScale
 
 

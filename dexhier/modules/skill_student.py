@@ -49,7 +49,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.transforms import TensorDictPrimer
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.depth_encoder import DepthEncoder, DepthEncoderConfig
 from dexhier.modules.history import last_steps
 from dexhier.modules.networks import build_mlp, check_activation, check_widths

@@ -44,7 +44,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.modules import ValueOperator
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.history import flat_last_steps
 from dexhier.modules.networks import build_mlp, check_activation, check_widths
 from dexhier.modules.obs_norm import ObsNormView, RunningObsNorm

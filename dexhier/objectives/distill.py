@@ -21,7 +21,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.recurrent import IS_INIT
 
 

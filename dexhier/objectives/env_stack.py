@@ -32,8 +32,8 @@ from torchrl.envs import (
     UnsqueezeTransform,
 )
 
+from dexhier import keys
 from dexhier.envs.auto_reset import SyncFreeResetEnv
-from dexhier.modules import keys
 from dexhier.modules.recurrent import SyncFreePrimer
 from dexhier.specs import real_box
 

@@ -17,9 +17,9 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
-from dexhier.modules import keys
+from dexhier import keys
 from dexhier.modules.recurrent import IS_INIT
-from dexhier.modules.rotations import quat_distance
+from dexhier.rotations import quat_distance
 
 
 def pose_loss(pos: torch.Tensor, quat: torch.Tensor, pos_true: torch.Tensor, quat_true: torch.Tensor, *,

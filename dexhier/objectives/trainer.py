@@ -114,7 +114,7 @@ class LoopConfig:
         keep_checkpoints: keep ``ckpt_<it>.pt`` files besides ``latest.pt``.
         video_every: every this many iterations, log a rendered video of the policy
             (deterministic, ``video_steps`` control steps of ``StageParts.video_env``'s world 0)
-            to the logger; 0 turns it off. Needs an OpenGL backend (``dexhier.render.video``).
+            to the logger; 0 turns it off. Needs an OpenGL backend (``dexhier.envs.video``).
         video_steps: control steps per video.
         crash_after_iteration: testing aid: hard-exit (``os._exit``, like a kill) right after
             finishing this iteration, without a final checkpoint.
@@ -300,7 +300,7 @@ class RolloutVideo:
 
     @torch.no_grad()
     def log(self, logger, *, step: int) -> None:
-        from dexhier.render.video import RolloutRecorder, VideoConfig, frames_to_video_tensor
+        from dexhier.envs.video import RolloutRecorder, VideoConfig, frames_to_video_tensor
 
         if self.env is None:
             self.env = self.parts.video_env()

@@ -12,7 +12,8 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from dexhier.modules import StudentSkill, keys
+from dexhier import keys
+from dexhier.modules import StudentSkill
 from dexhier.objectives import StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.distill import DistillConfig, SkillDistiller

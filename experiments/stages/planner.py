@@ -22,7 +22,8 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from dexhier.modules import HierarchicalPolicy, keys
+from dexhier import keys
+from dexhier.modules import HierarchicalPolicy
 from dexhier.objectives import PPOConfig, PPOLearner, StageParts
 from dexhier.objectives.config_utils import dataclass_from
 from stages.hierarchy import hierarchy_env, make_hierarchy, planner_critic, spec_options

@@ -38,13 +38,13 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm.auto import tqdm
 
+from dexhier import keys
 from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
 from dexhier.envs.rotation import COMMANDED_AXIS
-from dexhier.modules import keys
-from dexhier.modules.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
+from dexhier.envs.video import RolloutRecorder, VideoConfig
 from dexhier.objectives.env_factory import make_env
 from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
-from dexhier.render.video import RolloutRecorder, VideoConfig
+from dexhier.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
 from stages.distill import SkillAsPolicy
 from stages.evaluation import METRICS
 from stages.hierarchy import skill_primers
@@ -73,7 +73,7 @@ class SkillVideoConfig:
 
     Args:
         enabled: write the videos (needs an OpenGL backend for MuJoCo's renderer, see
-            ``dexhier.render.video``).
+            ``dexhier.envs.video``).
         steps: frames (control steps from the episode start; at most the episode length).
         width / height: pixels of each frame.
     """

@@ -15,7 +15,8 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.transforms import TensorDictPrimer
 
-from dexhier.modules import HeuristicPlanner, StateEstimator, keys
+from dexhier import keys
+from dexhier.modules import HeuristicPlanner, StateEstimator
 from dexhier.modules.planner_inputs import HIST_STATE_QUAT
 
 # The flat actor's noisy pose history -> the estimator's history that replaces it.

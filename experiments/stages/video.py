@@ -1,7 +1,7 @@
 """The rollout video of ``evaluate``: one world of a hierarchical contender, rendered.
 
 Each frame shows the hand and the object as simulated (MuJoCo's renderer, through
-``dexhier.render.video``), the goal orientation as a translucent ghost of the object, the
+``dexhier.envs.video``), the goal orientation as a translucent ghost of the object, the
 estimated pose as a second ghost, the axis the planner chose (STOP in words), and a text line
 with the step, the distance to the goal and the estimate's error; with depth on, the depth
 image the student sees sits in a corner. The episode auto-resets if the object drops.
@@ -17,8 +17,8 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
-from dexhier.render.video import RolloutRecorder
-from dexhier.render.video import VideoConfig as RenderConfig
+from dexhier.envs.video import RolloutRecorder
+from dexhier.envs.video import VideoConfig as RenderConfig
 from stages.contenders import Contender
 from stages.evaluation import with_goal
 from stages.hierarchy import hierarchy_env

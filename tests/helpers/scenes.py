@@ -1,4 +1,4 @@
-"""Small MuJoCo scenes for the renderer's tests and benchmark (not the real Allegro hand).
+"""Small MuJoCo scenes for the renderer's tests (not the real Allegro hand).
 
 ``toy_hand_scene`` builds a palm-up "hand": a palm box at (0, 0, 0.5) and four fingers of
 hinged box links with capsule tips curling over a free mesh object, plus a camera at the

@@ -10,7 +10,7 @@ and onto the image (a text line, the depth inset). :func:`write_video` writes MP
 and writes its video, and :func:`frames_to_video_tensor` hands frames to a TorchRL logger.
 
 OpenGL is imported only when a recorder is made (:func:`select_gl_backend` picks the backend),
-so ``dexhier.render`` and this module import on machines without it.
+so ``dexhier.envs`` and this module import on machines without it.
 
 Example:
     >>> import numpy as np
@@ -44,10 +44,10 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 
+from dexhier import keys
+from dexhier.axes import PLAN_AXIS_NAMES, STOP_INDEX, axis_vectors
 from dexhier.envs.config import HAND_CENTRE
-from dexhier.modules import keys
-from dexhier.modules.axes import PLAN_AXIS_NAMES, STOP_INDEX, axis_vectors
-from dexhier.modules.rotations import quat_distance
+from dexhier.rotations import quat_distance
 
 OVERLAYS = ("goal", "estimate", "axis", "text")
 POSE_STYLES = ("ghost", "axes")
