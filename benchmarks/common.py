@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from dexhier.objectives.checkpoint import git_revision
+from dexhier.training.checkpoint import git_revision
 
 
 def device_name(device: str) -> str:

@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from common import card_slug, write_profile  # noqa: E402
 from train_throughput import add_stage_args, build_stage, parse_stage_args  # noqa: E402
 
-from dexhier.objectives import stage_collector  # noqa: E402
+from dexhier.training import stage_collector  # noqa: E402
 
 
 def main() -> None:

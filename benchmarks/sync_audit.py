@@ -36,7 +36,7 @@ from train_throughput import (  # noqa: E402
     policy_forward_s,
 )
 
-from dexhier.objectives import stage_collector  # noqa: E402
+from dexhier.training import stage_collector  # noqa: E402
 
 _TORCH_DIR = str(Path(torch.__file__).parent)
 

@@ -36,8 +36,8 @@ from stages.planner import build_planner_stage  # noqa: E402
 from stages.runner import loop_config, quiet_warp, set_matmul_precision  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
 
-from dexhier.objectives import train  # noqa: E402
-from dexhier.objectives.trainer import exploration_type  # noqa: E402
+from dexhier.training import train  # noqa: E402
+from dexhier.training.trainer import exploration_type  # noqa: E402
 
 STAGES = {"teacher": ("train_skill_teacher", build_teacher_stage), "planner": ("train_planner", build_planner_stage)}
 

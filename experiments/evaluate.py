@@ -40,7 +40,7 @@ from stages.sweeps import CollationConfig, collate_fig6, run_sweeps, sweeps_conf
 from stages.video import VideoConfig, write_rollout_video
 from tqdm.auto import tqdm
 
-from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.config import dataclass_from, plain
 
 
 def _table(cfg: DictConfig, device, out: Path) -> tuple[dict, dict[str, str]]:

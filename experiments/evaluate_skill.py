@@ -45,7 +45,7 @@ from stages.skill_eval import (
     write_skill_markdown,
 )
 
-from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.config import dataclass_from, plain
 
 
 @hydra.main(config_path="configs/evaluate_skill", config_name="config", version_base="1.3")

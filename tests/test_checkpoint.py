@@ -8,7 +8,7 @@ import stat
 import pytest
 import torch
 
-from dexhier.objectives.checkpoint import (
+from dexhier.training.checkpoint import (
     config_differences,
     load_checkpoint,
     resolve_resume,

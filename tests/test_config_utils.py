@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 import pytest
 from omegaconf import OmegaConf
 
+from dexhier.config import dataclass_from
 from dexhier.envs.config import HORA_DEPTH_CAMERA, InHandConfig
 from dexhier.envs.scene import SceneConfig
-from dexhier.objectives.config_utils import dataclass_from
-from dexhier.objectives.env_factory import make_env_config
 from dexhier.render import DepthNoiseConfig, DepthRendererConfig
+from dexhier.training.env_factory import make_env_config
 
 
 def test_nested_mappings_update_the_fields_defaults():

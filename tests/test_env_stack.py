@@ -7,7 +7,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs import CatFrames, ObservationNorm
 
-from dexhier.objectives.env_stack import JointScaling, MaskedResetCatFrames
+from dexhier.training.env_stack import JointScaling, MaskedResetCatFrames
 
 LO, HI = torch.tensor([-0.5, 0.0, -1.0]), torch.tensor([0.5, 2.0, 0.0])
 

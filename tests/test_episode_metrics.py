@@ -7,7 +7,7 @@ import math
 import torch
 from tensordict import TensorDict
 
-from dexhier.objectives import batch_metrics
+from dexhier.training import batch_metrics
 
 
 def _batch(done, reached, success, faults):

@@ -303,7 +303,7 @@ def test_evaluate_takes_the_baselines_own_estimator_and_lists_it_missing_otherwi
     from stages.contenders import _baseline_estimator
     from stages.estimator import estimator_config, load_baseline
 
-    from dexhier.objectives.checkpoint import save_checkpoint
+    from dexhier.training.checkpoint import save_checkpoint
 
     cpu = torch.device("cpu")
     actor, _, _ = load_baseline(str(baseline_runs / "baseline"), cpu)

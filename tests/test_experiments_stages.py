@@ -24,7 +24,7 @@ from stages.planner import build_planner_stage  # noqa: E402
 from stages.runner import run_stage  # noqa: E402
 from stages.teacher import build_teacher_stage  # noqa: E402
 
-from dexhier.objectives import stage_collector  # noqa: E402
+from dexhier.training import stage_collector  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWarning", "ignore::DeprecationWarning")
 

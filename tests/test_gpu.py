@@ -141,7 +141,7 @@ def test_stack_auto_reset_never_waits_for_the_gpu():
     depth) runs under sync-debug "error" through partial resets; TorchRL's own maybe_reset
     would raise there."""
     from dexhier.modules.recurrent import make_window_primer
-    from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+    from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 
     cfg = RotationConfig(num_worlds=64, device="cuda", grasp_cache=None, scene=SCENE, episode_length=3)
     primer = make_window_primer({("history", "w"): (4, 2), ("history", "k"): (3,)},
@@ -228,7 +228,7 @@ def test_phase_clock_books_the_collections_gpu_tail_to_the_collection():
     mark counts as collection even though the host reached the mark at once."""
     import time
 
-    from dexhier.objectives.phase_clock import PhaseClock
+    from dexhier.training.phase_clock import PhaseClock
 
     x = torch.randn(4096, 4096, device="cuda")
     torch.tanh(x @ x)  # warm-up: cuBLAS set-up and kernel loading stay out of the timed window

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from dexhier.objectives.checkpoint import checkpoint_file, load_checkpoint, save_checkpoint
-from dexhier.objectives.legs import main as leg_main
-from dexhier.objectives.legs import plateaued
+from dexhier.training.checkpoint import checkpoint_file, load_checkpoint, save_checkpoint
+from dexhier.training.legs import main as leg_main
+from dexhier.training.legs import plateaued
 
 
 @pytest.fixture

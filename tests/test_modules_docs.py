@@ -1,5 +1,5 @@
-"""Every module's docstring example runs, in ``dexhier.modules`` and ``dexhier.objectives`` (they
-are the documented usage), and in the env modules named below."""
+"""Every module's docstring example runs, in ``dexhier.modules``, ``dexhier.objectives`` and
+``dexhier.training`` (they are the documented usage), and in the shared modules named below."""
 
 from __future__ import annotations
 
@@ -11,9 +11,11 @@ import pytest
 
 import dexhier.modules
 import dexhier.objectives
+import dexhier.training
 
-MODULES = [f"{pkg.__name__}.{m.name}" for pkg in (dexhier.modules, dexhier.objectives)
-           for m in pkgutil.iter_modules(pkg.__path__)] + ["dexhier.envs.auto_reset"]  # fmt: skip
+MODULES = [f"{pkg.__name__}.{m.name}" for pkg in (dexhier.modules, dexhier.objectives, dexhier.training)
+           for m in pkgutil.iter_modules(pkg.__path__)] + ["dexhier.envs.auto_reset", "dexhier.keys", "dexhier.rotations",
+                                                           "dexhier.axes", "dexhier.config"]  # fmt: skip
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -12,8 +12,9 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase, RewardSum, StepCounter, TransformedEnv
 
 from dexhier.modules.skill_ppo import make_skill_ppo_actor
-from dexhier.objectives import LoopConfig, PPOConfig, PPOLearner, StageParts, stage_collector, train
+from dexhier.objectives import PPOConfig, PPOLearner
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
+from dexhier.training import LoopConfig, StageParts, stage_collector, train
 
 
 class PointReach(EnvBase):

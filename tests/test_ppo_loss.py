@@ -12,8 +12,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from torchrl.objectives import ClipPPOLoss
 
-from dexhier.objectives import stage_collector
 from dexhier.objectives.ppo import make_ppo_loss
+from dexhier.training import stage_collector
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))

@@ -17,7 +17,7 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 from dexhier.envs.rotation import COMMANDED_AXIS, DRAW
-from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 
 N = 4
 SCENE = SceneConfig(objects=("tennis_ball", "cylinder_square"))

@@ -6,8 +6,8 @@ import importlib.util
 
 import pytest
 
-from dexhier.objectives import run_logging
-from dexhier.objectives.run_logging import default_wandb_mode, make_logger
+from dexhier.training import run_logging
+from dexhier.training.run_logging import default_wandb_mode, make_logger
 
 
 def test_wandb_is_offline_by_default_and_the_users_mode_wins(monkeypatch):

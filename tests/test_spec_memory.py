@@ -16,8 +16,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from torchrl.data import Bounded
 
-from dexhier.objectives import stage_collector
 from dexhier.specs import real_box
+from dexhier.training import stage_collector
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))

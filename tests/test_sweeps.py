@@ -83,7 +83,7 @@ def test_the_reorientation_stages_end_episodes_at_success():
 def test_the_baseline_trains_with_horas_penalties_and_the_planner_without():
     from dexhier.envs.metrics import PENALTY_WEIGHTS
     from dexhier.envs.rotation import RotationConfig
-    from dexhier.objectives.env_factory import make_env_config
+    from dexhier.training.env_factory import make_env_config
 
     def weights(stage: str) -> dict:
         with initialize_config_dir(config_dir=str(ROOT / "experiments" / "configs" / stage), version_base="1.3"):

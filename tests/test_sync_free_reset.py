@@ -12,7 +12,7 @@ from torch.overrides import TorchFunctionMode
 
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 from dexhier.modules.recurrent import make_window_primer
-from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 
 WORLDS, STEPS = 6, 10
 

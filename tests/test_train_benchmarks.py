@@ -68,7 +68,7 @@ def test_stage_overrides_reach_the_env_and_typos_are_refused():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from train_throughput import add_stage_args, stage_config
 
-    from dexhier.objectives.env_factory import make_env_config
+    from dexhier.training.env_factory import make_env_config
 
     p = argparse.ArgumentParser()
     add_stage_args(p)

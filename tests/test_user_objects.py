@@ -11,10 +11,10 @@ import torch
 import trimesh
 from helpers.scenes import object_scene, random_states, reference_depth, scene_batch
 
+from dexhier.config import dataclass_from
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 from dexhier.envs.grasp_cache import GraspCache
 from dexhier.envs.objects import ObjectSpec
-from dexhier.objectives.config_utils import dataclass_from
 from dexhier.render import (
     CameraConfig,
     DepthRenderer,

@@ -17,7 +17,7 @@ class SyncFreeCategorical(D.Categorical):
     ``E ~ Exp(1)``), which is the same distribution and what ``torch.multinomial`` itself does
     for one draw after that check. Softmax probabilities need no check; logits that are no
     longer finite mean a diverged network, which the training loop stops on (its losses turn
-    non-finite; ``dexhier.objectives.trainer`` raises at the next log point). Construction and
+    non-finite; ``dexhier.training.trainer`` raises at the next log point). Construction and
     ``log_prob`` are sync-free too only without argument validation, which TorchRL turns off
     process-wide when imported (``torch.distributions.Distribution.set_default_validate_args``).
 

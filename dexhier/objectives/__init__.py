@@ -1,20 +1,13 @@
-"""dexhier.objectives: PPO, skill distillation, estimator loss, env stacks and the training loop.
+"""dexhier.objectives: what each stage optimises, and the learners that do it.
 
-Public pieces: :class:`PPOConfig`/:class:`PPOLearner` (GAE + ClipPPOLoss + adaptive KL),
-:class:`LoopConfig`/:class:`StageParts`/:func:`train` (the resumable collect-learn-log loop),
-checkpoints (:mod:`checkpoint`) and loggers (:mod:`run_logging`).
+:class:`PPOConfig`/:class:`PPOLearner` (GAE, clipped PPO loss, adaptive-KL learning rate,
+value normalisation), skill distillation (:mod:`distill`) and the estimator's pose loss
+(:mod:`estimator_loss`). Each learner has ``update(batch)``, ``state_dict()`` and
+``load_state_dict()``, what ``dexhier.training.train`` drives.
 """
 
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
-from dexhier.objectives.checkpoint import load_checkpoint, save_atomic, save_checkpoint
-from dexhier.objectives.episode_metrics import batch_metrics
 from dexhier.objectives.ppo import PPOLearner
 from dexhier.objectives.ppo_config import PPOConfig
-from dexhier.objectives.run_logging import make_logger
-from dexhier.objectives.trainer import LoopConfig, StageParts, TrainResult, stage_collector, train
 
-__all__ = [
-    "AdaptiveKLLearningRate", "LoopConfig", "PPOConfig", "PPOLearner", "StageParts", "TrainResult",
-    "batch_metrics", "load_checkpoint", "make_logger", "save_atomic", "save_checkpoint", "stage_collector",
-    "train",
-]  # fmt: skip
+__all__ = ["AdaptiveKLLearningRate", "PPOConfig", "PPOLearner"]

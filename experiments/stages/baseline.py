@@ -15,10 +15,11 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from dexhier.config import dataclass_from
 from dexhier.modules import FromScratchConfig, FromScratchNet, build_mlp, make_from_scratch_actor
 from dexhier.modules.baselines import BASELINE_LOC
-from dexhier.objectives import PPOConfig, PPOLearner, StageParts
-from dexhier.objectives.config_utils import dataclass_from
+from dexhier.objectives import PPOConfig, PPOLearner
+from dexhier.training import StageParts
 from stages.hierarchy import reorient_env, spec_options
 
 

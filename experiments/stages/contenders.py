@@ -22,7 +22,7 @@ import torch
 from omegaconf import DictConfig
 
 from dexhier.modules import StateEstimator, make_from_scratch_actor
-from dexhier.objectives.checkpoint import load_checkpoint
+from dexhier.training.checkpoint import load_checkpoint
 from stages.baseline import baseline_config
 from stages.estimator import estimator_config, load_baseline, load_hierarchy
 from stages.evaluation import (

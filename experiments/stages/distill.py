@@ -13,12 +13,12 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from dexhier import keys
+from dexhier.config import dataclass_from
 from dexhier.modules import StudentSkill
-from dexhier.objectives import StageParts
-from dexhier.objectives.config_utils import dataclass_from
 from dexhier.objectives.distill import DistillConfig, SkillDistiller
-from dexhier.objectives.env_factory import blank_depth_shape, make_env
-from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from dexhier.training import StageParts
+from dexhier.training.env_factory import blank_depth_shape, make_env
+from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 from stages.runner import video_env_options
 from stages.skills import load_skill, skill_spec, student_config
 

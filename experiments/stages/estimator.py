@@ -27,15 +27,15 @@ from collections.abc import Mapping
 import torch
 from omegaconf import DictConfig
 
+from dexhier.config import dataclass_from, plain
 from dexhier.modules import EstimatorConfig, StateEstimator, make_from_scratch_actor
-from dexhier.objectives import StageParts
-from dexhier.objectives.checkpoint import load_checkpoint
-from dexhier.objectives.config_utils import dataclass_from, plain
 from dexhier.objectives.estimator_loss import (
     EstimateDivergenceReset,
     EstimatorLearner,
     EstimatorTrainConfig,
 )
+from dexhier.training import StageParts
+from dexhier.training.checkpoint import load_checkpoint
 from stages.baseline import baseline_config
 from stages.hierarchy import hierarchy_env, make_hierarchy, reorient_env, spec_options
 from stages.skills import build_skill, skill_spec

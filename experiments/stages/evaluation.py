@@ -25,6 +25,7 @@ import torch
 from torchrl.envs import Transform
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from dexhier.config import dataclass_from, plain
 from dexhier.modules import (
     HeuristicPlanner,
     HierarchicalPolicy,
@@ -32,8 +33,7 @@ from dexhier.modules import (
     StateEstimator,
 )
 from dexhier.modules.estimator import EstimatorConfig
-from dexhier.objectives.checkpoint import RECORDS, load_checkpoint, record_dir
-from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.training.checkpoint import RECORDS, load_checkpoint, record_dir
 from stages.hierarchy import hierarchy_env, reorient_env
 from stages.stage2 import PlannerStateHeuristic
 

@@ -15,6 +15,7 @@ import torch
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.envs import Transform
 
+from dexhier.config import dataclass_from, plain
 from dexhier.modules import (
     HierarchicalPolicy,
     PlannerConfig,
@@ -22,9 +23,8 @@ from dexhier.modules import (
     StateEstimator,
     make_planner_actor,
 )
-from dexhier.objectives.config_utils import dataclass_from, plain
-from dexhier.objectives.env_factory import blank_depth_shape, make_env
-from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from dexhier.training.env_factory import blank_depth_shape, make_env
+from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 from stages.skills import history_steps_of, skill_config_of
 
 

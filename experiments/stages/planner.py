@@ -23,9 +23,10 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from dexhier import keys
+from dexhier.config import dataclass_from
 from dexhier.modules import HierarchicalPolicy
-from dexhier.objectives import PPOConfig, PPOLearner, StageParts
-from dexhier.objectives.config_utils import dataclass_from
+from dexhier.objectives import PPOConfig, PPOLearner
+from dexhier.training import StageParts
 from stages.hierarchy import hierarchy_env, make_hierarchy, planner_critic, spec_options
 from stages.runner import video_env_options
 from stages.skills import load_skill

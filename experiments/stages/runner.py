@@ -16,8 +16,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from dexhier.objectives import LoopConfig, StageParts, TrainResult, make_logger, train
-from dexhier.objectives.checkpoint import resolve_resume
+from dexhier.training import LoopConfig, StageParts, TrainResult, make_logger, train
+from dexhier.training.checkpoint import resolve_resume
 
 
 def check_device(device: str) -> torch.device:

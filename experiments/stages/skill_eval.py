@@ -42,9 +42,9 @@ from dexhier import keys
 from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
 from dexhier.envs.rotation import COMMANDED_AXIS
 from dexhier.envs.video import RolloutRecorder, VideoConfig
-from dexhier.objectives.env_factory import make_env
-from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
 from dexhier.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
+from dexhier.training.env_factory import make_env
+from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 from stages.distill import SkillAsPolicy
 from stages.evaluation import METRICS
 from stages.hierarchy import skill_primers

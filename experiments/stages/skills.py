@@ -13,9 +13,9 @@ from collections.abc import Mapping
 import torch
 from tensordict.nn import TensorDictModuleBase
 
+from dexhier.config import dataclass_from, plain
 from dexhier.modules import StudentConfig, StudentSkill, TeacherConfig, make_teacher_skill
-from dexhier.objectives.checkpoint import load_checkpoint
-from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.training.checkpoint import load_checkpoint
 
 SKILL_KINDS = ("teacher", "student")
 

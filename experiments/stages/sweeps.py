@@ -29,10 +29,10 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from dexhier.config import dataclass_from, plain
 from dexhier.envs import RandomizationConfig
 from dexhier.modules import PLANNER_INPUT_SETS, PlannerConfig
-from dexhier.objectives.checkpoint import LATEST, checkpoint_file
-from dexhier.objectives.config_utils import dataclass_from, plain
+from dexhier.training.checkpoint import LATEST, checkpoint_file
 from stages.contenders import Contender, select
 from stages.evaluation import (
     PAPER,

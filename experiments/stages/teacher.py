@@ -11,11 +11,12 @@ from __future__ import annotations
 import torch
 from omegaconf import DictConfig
 
+from dexhier.config import dataclass_from
 from dexhier.modules import make_skill_ppo_actor, make_teacher_critic, make_teacher_skill
-from dexhier.objectives import PPOConfig, PPOLearner, StageParts
-from dexhier.objectives.config_utils import dataclass_from
-from dexhier.objectives.env_factory import make_env
-from dexhier.objectives.env_stack import EnvStackConfig, make_env_stack
+from dexhier.objectives import PPOConfig, PPOLearner
+from dexhier.training import StageParts
+from dexhier.training.env_factory import make_env
+from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 from stages.runner import video_env_options
 from stages.skills import skill_spec, teacher_config
 

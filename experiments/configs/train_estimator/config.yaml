@@ -15,7 +15,7 @@ resume: null              # null | auto | latest | path of a checkpoint (or its 
 logger: auto              # auto (wandb if installed, else csv) | wandb | csv | none
 total_frames: 2048        # env frames = worlds x steps
 horizon: 8                # control steps per world per iteration
-checkpoint_every: 2       # iterations per checkpoint segment (see dexhier.objectives.trainer)
+checkpoint_every: 2       # iterations per checkpoint segment (see dexhier.training.trainer)
 keep_checkpoints: false   # also keep ckpt_<iteration>.pt at each checkpoint (latest.pt only by default)
 exact_resume: true       # reset the env each checkpoint segment so resume= is exact; false runs episodes through (no saw-tooth)
 log_every: 1

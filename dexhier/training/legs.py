@@ -14,8 +14,8 @@ trains for a wall-clock budget with the stage's ``full`` preset, and writes the 
 
 Usage (from the repository root)::
 
-    python -m dexhier.objectives.legs skill_teacher --minutes 8
-    python -m dexhier.objectives.legs skill_teacher --minutes 8 --work /root/runs/skill_teacher \\
+    python -m dexhier.training.legs skill_teacher --minutes 8
+    python -m dexhier.training.legs skill_teacher --minutes 8 --work /root/runs/skill_teacher \\
         --export "$OUT/skill_teacher"          # on a leased GPU machine: work outside the tree
 
 Extra hydra overrides after ``--`` go to the stage script; they must be the same on every leg
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import torch
 
-from dexhier.objectives.checkpoint import LATEST, git_revision, load_checkpoint, record_dir
+from dexhier.training.checkpoint import LATEST, git_revision, load_checkpoint, record_dir
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
-from dexhier.objectives.checkpoint import (
+from dexhier.training.checkpoint import (
     config_differences,
     git_revision,
     load_checkpoint,
@@ -48,9 +48,9 @@ from dexhier.objectives.checkpoint import (
     resolve_resume,
     save_checkpoint,
 )
-from dexhier.objectives.episode_metrics import batch_metrics
-from dexhier.objectives.phase_clock import PhaseClock
-from dexhier.objectives.run_logging import trim_csv_logs
+from dexhier.training.episode_metrics import batch_metrics
+from dexhier.training.phase_clock import PhaseClock
+from dexhier.training.run_logging import trim_csv_logs
 
 EXPLORATION = {"random": ExplorationType.RANDOM, "deterministic": ExplorationType.DETERMINISTIC}
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import warnings
 from collections.abc import Mapping
 
+from dexhier.config import dataclass_from
 from dexhier.envs import ENV_REGISTRY
 from dexhier.envs.config import InHandConfig
-from dexhier.objectives.config_utils import dataclass_from
 
 
 def make_env_config(task: str, options: Mapping | None, *, device: str, seed: int) -> InHandConfig:
