@@ -59,6 +59,19 @@ def dataclass_from(cls: type[T], options: Mapping | None, **overrides: Any) -> T
     return cls(**values)
 
 
+def updated(instance: T, options: Mapping | None) -> T:
+    """``instance`` (a dataclass) with the fields of ``options`` replaced, as :func:`dataclass_from`
+    reads them: a mapping for a dataclass field updates that field's value key by key.
+
+    Example:
+        >>> from dexhier.envs import ReorientConfig
+        >>> cfg = updated(ReorientConfig(), {"goal": "multi", "scene": {"objects": ["lemon"]}})
+        >>> cfg.goal, cfg.scene.objects, cfg.scene.hull_vertices == ReorientConfig().scene.hull_vertices
+        ('multi', ('lemon',), True)
+    """
+    return dataclasses.replace(instance, **_field_values(type(instance), options, base=instance))
+
+
 def _field_values(cls: type, options: Mapping | None, base: Any) -> dict[str, Any]:
     """The validated field values of dataclass ``cls`` given in ``options``; ``base`` (an
     instance of ``cls`` or None) supplies the defaults of nested dataclass fields."""

@@ -4,17 +4,15 @@
     python experiments/distill_skill.py preset=full teacher.checkpoint=runs/train_skill_teacher/seed0/latest.pt
 """
 
-from __future__ import annotations
-
 import hydra
 from omegaconf import DictConfig
-from stages.distill import build_distill_stage
-from stages.runner import run_stage
+
+from dexhier.stages import STAGES, run_stage
 
 
 @hydra.main(config_path="configs/distill_skill", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    run_stage(cfg, build_distill_stage)
+    run_stage(cfg, STAGES["distill_skill"])
 
 
 if __name__ == "__main__":

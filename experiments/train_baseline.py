@@ -4,17 +4,15 @@
     python experiments/train_baseline.py preset=full
 """
 
-from __future__ import annotations
-
 import hydra
 from omegaconf import DictConfig
-from stages.baseline import build_baseline_stage
-from stages.runner import run_stage
+
+from dexhier.stages import STAGES, run_stage
 
 
 @hydra.main(config_path="configs/train_baseline", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    run_stage(cfg, build_baseline_stage)
+    run_stage(cfg, STAGES["train_baseline"])
 
 
 if __name__ == "__main__":

@@ -7,17 +7,15 @@ the hierarchy's (reads the skill's z), or the from-scratch baseline's own (no z)
         baseline_checkpoint=runs/train_baseline/seed0 out_dir=runs/train_estimator_baseline/seed0
 """
 
-from __future__ import annotations
-
 import hydra
 from omegaconf import DictConfig
-from stages.estimator import build_estimator_stage
-from stages.runner import run_stage
+
+from dexhier.stages import STAGES, run_stage
 
 
 @hydra.main(config_path="configs/train_estimator", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    run_stage(cfg, build_estimator_stage)
+    run_stage(cfg, STAGES["train_estimator"])
 
 
 if __name__ == "__main__":

@@ -4,17 +4,15 @@
     python experiments/train_planner.py preset=full skill.checkpoint=runs/distill_skill/seed0/latest.pt
 """
 
-from __future__ import annotations
-
 import hydra
 from omegaconf import DictConfig
-from stages.planner import build_planner_stage
-from stages.runner import run_stage
+
+from dexhier.stages import STAGES, run_stage
 
 
 @hydra.main(config_path="configs/train_planner", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    run_stage(cfg, build_planner_stage)
+    run_stage(cfg, STAGES["train_planner"])
 
 
 if __name__ == "__main__":

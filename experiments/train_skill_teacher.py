@@ -5,17 +5,15 @@
     python experiments/train_skill_teacher.py preset=full resume=auto       # continues that run
 """
 
-from __future__ import annotations
-
 import hydra
 from omegaconf import DictConfig
-from stages.runner import run_stage
-from stages.teacher import build_teacher_stage
+
+from dexhier.stages import STAGES, run_stage
 
 
 @hydra.main(config_path="configs/train_skill_teacher", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    run_stage(cfg, build_teacher_stage)
+    run_stage(cfg, STAGES["train_skill_teacher"])
 
 
 if __name__ == "__main__":

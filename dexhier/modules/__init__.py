@@ -6,9 +6,11 @@ Key names and shapes are those of ``dexhier.keys``; every public class documents
 """
 
 from dexhier.modules.baselines import (
+    BaselineCritic,
     FromScratchConfig,
     FromScratchNet,
     HeuristicPlanner,
+    PlannerStateHeuristic,
     make_from_scratch_actor,
 )
 from dexhier.modules.categorical import SyncFreeCategorical
@@ -18,7 +20,7 @@ from dexhier.modules.depth_encoder import (
     DepthEncoderConfig,
     make_depth_embedding_module,
 )
-from dexhier.modules.estimator import EstimatorConfig, StateEstimator
+from dexhier.modules.estimator import EstimateFedActor, EstimatorConfig, StateEstimator
 from dexhier.modules.gaussian import IndependentNormal, LearnedScale
 from dexhier.modules.hierarchical import HierarchicalPolicy, combine_actions
 from dexhier.modules.networks import build_mlp
@@ -29,7 +31,7 @@ from dexhier.modules.planner import (
     make_planner_critic,
 )
 from dexhier.modules.planner_inputs import PLANNER_INPUT_SETS, PlannerConfig, PlannerFeatures
-from dexhier.modules.skill_ppo import make_skill_ppo_actor
+from dexhier.modules.skill_policy import SkillAsPolicy, make_skill_ppo_actor
 from dexhier.modules.skill_student import StudentConfig, StudentSkill, history_bytes
 from dexhier.modules.skill_teacher import (
     TeacherConfig,
@@ -41,10 +43,10 @@ from dexhier.modules.skill_teacher import (
 from dexhier.modules.transformer import SequenceEncoder
 
 __all__ = [
-    "PLANNER_INPUT_SETS", "DeployablePolicy",
-    "DepthEncoder", "DepthEncoderConfig", "EstimatorConfig", "FromScratchConfig", "FromScratchNet",
+    "PLANNER_INPUT_SETS", "BaselineCritic", "DeployablePolicy",
+    "DepthEncoder", "DepthEncoderConfig", "EstimateFedActor", "EstimatorConfig", "FromScratchConfig", "FromScratchNet",
     "HeuristicPlanner", "HierarchicalPolicy", "IndependentNormal", "LearnedScale", "PlannerConfig",
-    "PlannerFeatures", "PlannerNet", "PlannerStateSource", "SequenceEncoder", "StateEstimator",
+    "PlannerFeatures", "PlannerNet", "PlannerStateHeuristic", "PlannerStateSource", "SequenceEncoder", "SkillAsPolicy", "StateEstimator",
     "StudentConfig", "StudentSkill", "SyncFreeCategorical", "TeacherConfig", "TeacherSkill", "TeacherSkillNet",
     "build_mlp", "combine_actions", "export_policy", "history_bytes",
     "make_depth_embedding_module", "make_from_scratch_actor", "make_planner_actor",

@@ -1,4 +1,5 @@
-"""Baselines: the paper's from-scratch policy and a learning-free heuristic planner.
+"""Baselines: the paper's from-scratch policy (actor and critic) and a learning-free heuristic
+planner, also on the state a hierarchy's state source selects (:class:`PlannerStateHeuristic`).
 
 Example:
     >>> import torch
@@ -14,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.modules import ProbabilisticActor
 
@@ -23,7 +24,7 @@ from dexhier.axes import NUM_ROTATION_AXES, STOP_INDEX, axis_vectors
 from dexhier.modules.depth_encoder import DepthEncoder, DepthEncoderConfig
 from dexhier.modules.history import last_steps
 from dexhier.modules.networks import build_mlp, check_activation, check_widths
-from dexhier.modules.skill_ppo import make_skill_ppo_actor
+from dexhier.modules.skill_policy import make_skill_ppo_actor
 from dexhier.rotations import (
     axis_angle_to_quat,
     quat_distance,
@@ -144,3 +145,65 @@ class HeuristicPlanner(TensorDictModuleBase):
 
 
 __all__ = ["FromScratchConfig", "FromScratchNet", "HeuristicPlanner", "make_from_scratch_actor"]
+
+
+class BaselineCritic(TensorDictModuleBase):
+    """Value of the baseline's observation: ``FromScratchNet`` features → MLP → ``"state_value"``.
+
+    in_keys: those of ``FromScratchNet``; out_keys: ``"state_value"`` [*batch, 1]. Accepts any
+    batch shape (collected ``[N, T]`` data is flattened for the network).
+
+    Args:
+        config: the baseline's :class:`FromScratchConfig`.
+
+    Example:
+        >>> critic = BaselineCritic(FromScratchConfig(use_depth=False, hidden=(16,)))
+        >>> critic.out_keys
+        ['state_value']
+    """
+
+    def __init__(self, config: FromScratchConfig) -> None:
+        super().__init__()
+        self.net = FromScratchNet(config)
+        self.net.mlp = build_mlp(config.input_dim, config.hidden, 1, activation=config.activation)
+        self.in_keys, self.out_keys = list(self.net.in_keys), [keys.STATE_VALUE]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        flat = tensordict.select(*self.in_keys).reshape(-1)
+        value = self.net(flat).get(BASELINE_LOC)
+        tensordict.set(keys.STATE_VALUE, value.reshape(*tensordict.shape, 1))
+        return tensordict
+
+
+PLANNER_STATE_QUAT = keys.history_key(keys.PLANNER_OBJECT_QUAT)  # [B, K, 4], filled by PlannerStateSource
+
+
+class PlannerStateHeuristic(TensorDictModuleBase):
+    """``HeuristicPlanner`` on the planner state chosen by the hierarchy's state source: the
+    noisy pose in stage 1, the estimator's in stage 2.
+
+    Reads ``("history", "planner_state", "object_quat")`` [B, K, 4] (its last step) and
+    ``"goal_quat"`` [B, 4]; writes ``("plan", "axis")`` [B] and ``("plan", "residual")`` [B, 16].
+    The env's ``"object_quat_obs"`` is left untouched.
+
+    Args:
+        heuristic: the planner to drive.
+
+    Example:
+        >>> PlannerStateHeuristic(HeuristicPlanner()).in_keys
+        [('history', 'planner_state', 'object_quat'), 'goal_quat']
+    """
+
+    def __init__(self, heuristic: HeuristicPlanner) -> None:
+        super().__init__()
+        self.heuristic = heuristic
+        self.in_keys = [PLANNER_STATE_QUAT, keys.GOAL_QUAT]
+        self.out_keys = list(heuristic.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        view = TensorDict({keys.OBJECT_QUAT_OBS: tensordict.get(PLANNER_STATE_QUAT)[:, -1],
+                           keys.GOAL_QUAT: tensordict.get(keys.GOAL_QUAT)}, batch_size=tensordict.batch_size)  # fmt: skip
+        self.heuristic(view)
+        for key in self.out_keys:
+            tensordict.set(key, view.get(key))
+        return tensordict

@@ -18,6 +18,7 @@ Per step (batch ``[B]``, W = ``window``, K = ``pose_history``):
 delta and a delta rotation, so an untrained estimator holds the last estimate. Without skill
 feedback (``use_skill_feedback=False``: the estimator of a flat policy, the from-scratch
 baseline, which has no skill) f has no z and ``("skill", "z")`` is not read.
+:class:`EstimateFedActor` runs such an estimator before a flat actor and feeds it the estimates.
 
 Example:
     >>> import torch
@@ -139,3 +140,63 @@ class StateEstimator(TensorDictModuleBase):
         """Env transform creating the estimator's recurrent keys (zeros) at reset."""
         cfg = self.config
         return make_window_primer({FEATURE_WINDOW: (cfg.window, cfg.feature_dim), POSE_HISTORY: (cfg.pose_history, 7)})
+
+
+# A flat actor's noisy pose history -> the estimator's history that replaces it.
+ESTIMATE_FOR_OBS = {
+    keys.history_key(keys.OBJECT_POS_OBS): keys.history_key(keys.ESTIMATE_POS),
+    keys.history_key(keys.OBJECT_QUAT_OBS): keys.history_key(keys.ESTIMATE_QUAT),
+}
+
+
+class EstimateFedActor(TensorDictModuleBase):
+    """A flat actor that reads the estimator's pose histories instead of the noisy ones.
+
+    Per step the estimator writes its outputs and its ``("next", ...)`` state, and the actor
+    runs on a view of the TensorDict in which ``("history", "object_pos_obs" /
+    "object_quat_obs")`` [B, K, 3/4] hold ``("history", "estimate", "object_pos" /
+    "object_quat")``. The actor's outputs (``"action"``, …) are copied back; the env's own
+    histories are left as they are. in_keys: the estimator's and the actor's; out_keys: theirs.
+
+    Args:
+        estimator: a ``StateEstimator`` without skill feedback (``use_skill_feedback=False``);
+            one that reads the skill's z is refused: a flat policy has none to give it.
+        actor: the flat actor (``make_from_scratch_actor``), reading K ≤ the estimator's
+            ``pose_history`` steps of pose history.
+        history_steps: K, the actor's history length.
+
+    Example:
+        >>> from dexhier.modules import FromScratchConfig, make_from_scratch_actor
+        >>> est = StateEstimator(EstimatorConfig(use_skill_feedback=False))
+        >>> fed = EstimateFedActor(est, make_from_scratch_actor(FromScratchConfig(use_depth=False)), history_steps=6)
+        >>> ("skill", "z") in fed.in_keys, "action" in fed.out_keys
+        (False, True)
+    """
+
+    def __init__(self, estimator: StateEstimator, actor: TensorDictModuleBase, *, history_steps: int) -> None:
+        super().__init__()
+        if estimator.config.use_skill_feedback:
+            raise ValueError("this estimator reads the skill's z, which a flat policy does not have: train the "
+                             "baseline's own estimator (train_estimator.py planner_checkpoint=null "
+                             "baseline_checkpoint=<train_baseline checkpoint>)")
+        if history_steps > estimator.config.pose_history:
+            raise ValueError(f"the actor reads {history_steps} steps of pose history but the estimator keeps "
+                             f"{estimator.config.pose_history} (model.estimator.pose_history)")
+        self.estimator, self.actor = estimator, actor
+        self.in_keys = list(dict.fromkeys([*estimator.in_keys, *actor.in_keys]))
+        self.out_keys = list(dict.fromkeys([*estimator.out_keys, *actor.out_keys]))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        self.estimator(tensordict)
+        view = tensordict.select(*self.actor.in_keys, strict=False)
+        for obs_key, est_key in ESTIMATE_FOR_OBS.items():
+            view.set(obs_key, tensordict.get(est_key))
+        self.actor(view)
+        for key in self.actor.out_keys:
+            if key in view.keys(include_nested=True):
+                tensordict.set(key, view.get(key))
+        return tensordict
+
+    def make_tensordict_primer(self) -> TensorDictPrimer:
+        """The estimator's recurrent keys (add it to the env)."""
+        return self.estimator.make_tensordict_primer()

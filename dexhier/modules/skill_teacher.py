@@ -16,7 +16,7 @@ the axis), and :meth:`TeacherSkill.act` writes the action from the proprioceptio
 Joint positions are expected scaled to [-1, 1] by the joint limits (the env stack does it); the
 actor and the critic then normalise their proprioception by running statistics, clipped to ±5
 (``RunningObsNorm``, learnt in the PPO update only), as HORA does. Use
-``skill_ppo.make_skill_ppo_actor`` to train it with PPO and ``make_teacher_critic`` for the
+``skill_policy.make_skill_ppo_actor`` to train it with PPO and ``make_teacher_critic`` for the
 value.
 
 Example:

@@ -27,7 +27,7 @@ Example:
     >>> from torch import nn
     >>> from tensordict.nn import TensorDictModule
     >>> from torchrl.modules import ValueOperator
-    >>> from dexhier.modules.skill_ppo import make_skill_ppo_actor
+    >>> from dexhier.modules.skill_policy import make_skill_ppo_actor
     >>> net = TensorDictModule(nn.Linear(3, 2), in_keys=["obs"], out_keys=[("skill", "action")])
     >>> actor = make_skill_ppo_actor(net, action_dim=2, init_std=0.5)
     >>> critic = ValueOperator(nn.Linear(3, 1), in_keys=["obs"])

@@ -1,4 +1,4 @@
-"""Build the in-hand envs from plain option mappings (the ``env:`` section of a stage config).
+"""Build the in-hand envs from their configs, or from plain option mappings.
 
 Example:
     >>> cfg = make_env_config("rotation", {"num_worlds": 4, "scene": {"objects": ["tennis_ball"]}},
@@ -11,6 +11,7 @@ Example:
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Mapping
 
@@ -32,10 +33,14 @@ def make_env_config(task: str, options: Mapping | None, *, device: str, seed: in
     return dataclass_from(cfg_cls, options, device=device, seed=seed)
 
 
-def make_env(task: str, options: Mapping | None, *, device: str, seed: int):
-    """The env of ``task`` built from ``options`` (see :func:`make_env_config`)."""
-    env_cls, _ = ENV_REGISTRY[task]
-    return env_cls(make_env_config(task, options, device=device, seed=seed))
+def make_env(config: InHandConfig, *, device: str, seed: int):
+    """The env of ``config`` (a ``RotationConfig`` or a ``ReorientConfig``) on ``device``, seeded
+    with ``seed`` (the stage's own: they replace the config's)."""
+    for env_cls, cfg_cls in ENV_REGISTRY.values():
+        if type(config) is cfg_cls:
+            return env_cls(dataclasses.replace(config, device=device, seed=seed))
+    raise TypeError(f"no in-hand env takes a {type(config).__name__}; give one of "
+                    f"{[c.__name__ for _, c in ENV_REGISTRY.values()]}")
 
 
 def blank_depth_shape(env, *, consumer: str) -> tuple[int, int] | None:

@@ -95,56 +95,49 @@ class StageParts:
     video_env: Callable[[], EnvBase] | None = None
 
 
-@dataclass
+@dataclass(frozen=True, kw_only=True)
 class LoopConfig:
-    """The loop's options.
-
-    Args:
-        total_frames: env frames (worlds × steps) to train for.
-        frames_per_batch: frames per iteration (num_worlds × horizon).
-        checkpoint_every: iterations per segment (checkpoint interval, see module docstring).
-        out_dir: run folder (checkpoints, curve.csv/json, config.yaml); a fresh run
-            (``resume=None``) refuses one that already holds a checkpoint.
-        seed: base seed of every segment.
-        resume: None, "auto", "latest" or a checkpoint path (see ``checkpoint.resolve_resume``).
-        max_minutes: wall-clock budget; the loop checkpoints and stops when it is spent.
-        log_every: iterations between logged rows (each costs one host sync).
-        exploration: "random" (sample) or "deterministic" (mode) actions during collection.
-        progress: show a tqdm bar.
-        keep_checkpoints: keep ``ckpt_<it>.pt`` files besides ``latest.pt``.
-        video_every: every this many iterations, log a rendered video of the policy
-            (deterministic, ``video_steps`` control steps of ``StageParts.video_env``'s world 0)
-            to the logger; 0 turns it off. Needs an OpenGL backend (``dexhier.envs.video``).
-        video_steps: control steps per video.
-        crash_after_iteration: testing aid: hard-exit (``os._exit``, like a kill) right after
-            finishing this iteration, without a final checkpoint.
-        exact_resume: reset the env at every segment so a resumed run equals an
-            uninterrupted one (see the module docstring); False runs the episodes through.
-        config: the run's full config, written to ``out_dir/config.yaml`` once the resume
-            (if any) has succeeded, saved in each checkpoint and compared with a resumed
-            checkpoint's when its networks do not fit.
-    """
+    """The loop's options (a stage config extends them, so they are its top-level keys)."""
 
     total_frames: int
-    frames_per_batch: int
+    """Env frames (worlds × steps) to train for."""
     checkpoint_every: int
+    """Iterations per segment: the checkpoint interval (see the module docstring)."""
     out_dir: str
+    """Run folder (checkpoints, curve.csv/json, config.yaml); a fresh run (``resume=None``)
+    refuses one that already holds a checkpoint."""
+    horizon: int = 8
+    """Control steps per world per iteration: a batch is num_worlds × horizon frames."""
     seed: int = 0
+    """Base seed of every segment."""
     resume: str | None = None
+    """None, "auto", "latest" or a checkpoint path (see ``checkpoint.resolve_resume``)."""
     max_minutes: float | None = None
+    """Wall-clock budget; the loop checkpoints and stops when it is spent."""
     log_every: int = 1
+    """Iterations between logged rows (each costs one host sync)."""
     exploration: str = "random"
+    """"random" (sample) or "deterministic" (mode) actions during collection."""
     progress: bool = True
+    """Show a tqdm bar."""
     keep_checkpoints: bool = False
+    """Keep ``ckpt_<it>.pt`` files besides ``latest.pt``."""
     video_every: int = 0
+    """Every this many iterations, log a rendered video of the policy (deterministic,
+    ``video_steps`` control steps of ``StageParts.video_env``'s world 0); 0: off. Needs an
+    OpenGL backend (``dexhier.envs.video``)."""
     video_steps: int = 100
+    """Control steps per video."""
     crash_after_iteration: int | None = None
+    """Testing aid: hard-exit (``os._exit``, like a kill) right after this iteration, without
+    a final checkpoint."""
     exact_resume: bool = True
-    config: dict = field(default_factory=dict)
+    """Reset the env at every segment so a resumed run equals an uninterrupted one (see the
+    module docstring); False runs the episodes through."""
 
     def __post_init__(self) -> None:
-        if self.frames_per_batch < 1 or self.total_frames < self.frames_per_batch:
-            raise ValueError(f"need total_frames ({self.total_frames}) >= frames_per_batch ({self.frames_per_batch}) >= 1")
+        if self.total_frames < 1 or self.horizon < 1:
+            raise ValueError(f"total_frames and horizon must be >= 1, got {self.total_frames}, {self.horizon}")
         if self.checkpoint_every < 1 or self.log_every < 1:
             raise ValueError("checkpoint_every and log_every must be >= 1 iterations")
         exploration_type(self.exploration)  # raises on an unknown name
@@ -154,9 +147,18 @@ class LoopConfig:
         if self.max_minutes is not None and self.max_minutes <= 0:
             raise ValueError(f"max_minutes must be > 0 (or None for no budget), got {self.max_minutes}")
 
+
+@dataclass(frozen=True)
+class _Run:
+    """A loop config with what the loop derives for it: the batch size and the recorded config."""
+
+    loop: LoopConfig
+    frames_per_batch: int
+    config: dict
+
     @property
     def iterations(self) -> int:
-        return self.total_frames // self.frames_per_batch
+        return self.loop.total_frames // self.frames_per_batch
 
 
 def segment_seed(seed: int, iteration: int) -> int:
@@ -173,11 +175,11 @@ class TrainResult:
     stopped_early: bool
 
 
-def _state(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict], exact: bool) -> dict:
+def _state(parts: StageParts, run: _Run, iteration: int, curve: list[dict], exact: bool) -> dict:
     return {
-        "iteration": iteration, "frames": iteration * loop.frames_per_batch, "exact_resume": exact,
+        "iteration": iteration, "frames": iteration * run.frames_per_batch, "exact_resume": exact,
         "learner": parts.learner.state_dict(), "modules": {k: m.state_dict() for k, m in parts.modules.items()},
-        "curve": curve, "config": loop.config, "git": git_revision(), "extra": parts.extra,
+        "curve": curve, "config": run.config, "git": git_revision(), "extra": parts.extra,
     }  # fmt: skip
 
 
@@ -192,15 +194,15 @@ def write_curve(curve: list[dict], out_dir: str | Path) -> None:
         (out_dir / "curve.csv").write_text("\n".join(lines) + "\n")
 
 
-def _save(parts: StageParts, loop: LoopConfig, iteration: int, curve: list[dict], *, exact: bool,
+def _save(parts: StageParts, run: _Run, iteration: int, curve: list[dict], *, exact: bool,
           metrics: dict, last: Path | None) -> Path:
     """Checkpoint at ``iteration`` and the curve files; returns the checkpoint's path. Refuses
     (:func:`_refuse_divergence`) when the iteration's ``metrics`` show a diverged update, so
     ``last`` (the previous checkpoint) stays the newest."""
     _refuse_divergence(metrics, iteration, last)
-    checkpoint = save_checkpoint(_state(parts, loop, iteration, curve, exact=exact), loop.out_dir,
-                                 iteration=iteration, keep_every=loop.keep_checkpoints)  # fmt: skip
-    write_curve(curve, loop.out_dir)
+    checkpoint = save_checkpoint(_state(parts, run, iteration, curve, exact=exact), run.loop.out_dir,
+                                 iteration=iteration, keep_every=run.loop.keep_checkpoints)  # fmt: skip
+    write_curve(curve, run.loop.out_dir)
     return checkpoint
 
 
@@ -210,13 +212,13 @@ RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes"
                               "video_every", "video_steps"})
 
 
-def _changed_options(state: dict, loop: LoopConfig, *, added: bool = True) -> list[str]:
-    diff = config_differences(state.get("config") or {}, loop.config or {}, added=added)
+def _changed_options(state: dict, run: _Run, *, added: bool = True) -> list[str]:
+    diff = config_differences(state.get("config") or {}, run.config or {}, added=added)
     return [d for d in diff if d.split(":", 1)[0].split(".", 1)[0] not in RUN_CONTROL_KEYS]
 
 
-def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path | None]:
-    path = resolve_resume(loop.resume, loop.out_dir)
+def _resume(parts: StageParts, run: _Run) -> tuple[int, list[dict], Path | None]:
+    path = resolve_resume(run.loop.resume, run.loop.out_dir)
     if path is None:
         return 0, [], None
     state = load_checkpoint(path, map_location=parts.env.device)
@@ -228,11 +230,11 @@ def _resume(parts: StageParts, loop: LoopConfig) -> tuple[int, list[dict], Path 
         raise ValueError(
             f"cannot resume from {path}: its networks do not fit this run's ({type(err).__name__}: "
             f"{str(err).splitlines()[0]}). Config keys that differ (checkpoint -> now): "
-            f"{'; '.join(_changed_options(state, loop)) or 'none recorded'}. Resume with the "
+            f"{'; '.join(_changed_options(state, run)) or 'none recorded'}. Resume with the "
             "checkpoint's settings, or start a new run in another out_dir."
         ) from err
-    changed = _changed_options(state, loop, added=False)
-    newer = [d for d in _changed_options(state, loop) if d not in changed]
+    changed = _changed_options(state, run, added=False)
+    newer = [d for d in _changed_options(state, run) if d not in changed]
     if newer:  # options this version has and the checkpoint's did not: their values apply from here on
         warnings.warn(f"{path} predates these options, which the resumed run now applies: {'; '.join(newer)}",
                       stacklevel=2)
@@ -315,15 +317,29 @@ class RolloutVideo:
             logger.log_video("rollout", frames_to_video_tensor(recorder.frames), step=step, fps=recorder.fps)
 
 
-def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
-    """Run the loop (see the module docstring); returns the curve and the last checkpoint."""
+def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, logger=None) -> TrainResult:
+    """Run the loop (see the module docstring); returns the curve and the last checkpoint.
+
+    Args:
+        parts: what the stage runs; a batch is its env's worlds × ``loop.horizon`` frames.
+        loop: the loop's options.
+        config: the run's full config, written to ``out_dir/config.yaml`` once the resume (if
+            any) has succeeded, saved in each checkpoint and compared with a resumed
+            checkpoint's (only the keys of ``RUN_CONTROL_KEYS`` may differ).
+        logger: a TorchRL logger (``run_logging.make_logger``) or None.
+    """
+    run = _Run(loop, frames_per_batch=parts.env.batch_size.numel() * loop.horizon, config=dict(config or {}))
+    if loop.total_frames < run.frames_per_batch:
+        raise ValueError(f"total_frames ({loop.total_frames}) is less than one batch of {run.frames_per_batch} "
+                         "frames (worlds x horizon)")
     remove_stale_temporaries(loop.out_dir)  # left by a run killed while writing a checkpoint
-    start, curve, checkpoint = _resume(parts, loop)
-    trim_csv_logs(logger, after_step=start * loop.frames_per_batch)
-    if loop.config:  # only now: a failed resume must not overwrite the run's recorded config
+    start, curve, checkpoint = _resume(parts, run)
+    trim_csv_logs(logger, after_step=start * run.frames_per_batch)
+    if run.config:  # only now: a failed resume must not overwrite the run's recorded config
         Path(loop.out_dir).mkdir(parents=True, exist_ok=True)
-        (Path(loop.out_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(loop.config)))
-    total, it, t_start = loop.iterations, start, time.perf_counter()
+        (Path(loop.out_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(run.config)))
+    frames_per_batch = run.frames_per_batch
+    total, it, t_start = run.iterations, start, time.perf_counter()
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
     stopped, metrics = False, {}
@@ -335,8 +351,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
             seed = segment_seed(loop.seed, it)
             torch.manual_seed(seed)
             parts.env.set_seed(seed)
-            collector = stage_collector(parts, frames_per_batch=loop.frames_per_batch,
-                                        total_frames=(seg_end - it) * loop.frames_per_batch,
+            collector = stage_collector(parts, frames_per_batch=frames_per_batch,
+                                        total_frames=(seg_end - it) * frames_per_batch,
                                         exploration=loop.exploration)  # fmt: skip
             clock = PhaseClock(parts.env.device)
             # frames/s over the iterations since the last log point (the GPU was idle at its start)
@@ -351,8 +367,8 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                     if it % loop.log_every == 0 or it == seg_end:
                         now = clock.stop()  # waits for the GPU
                         collect_s, update_s = clock.phases(t_collect, t_update, now)
-                        fps = (it - it_window) * loop.frames_per_batch / max(now - t_window, 1e-9)
-                        row = _log_row(it, loop.frames_per_batch, {"time_s": now - t_start, "collect_s": collect_s,
+                        fps = (it - it_window) * frames_per_batch / max(now - t_window, 1e-9)
+                        row = _log_row(it, frames_per_batch, {"time_s": now - t_start, "collect_s": collect_s,
                                        "update_s": update_s, "frames_per_s": fps}, metrics)  # fmt: skip
                         curve.append(row)
                         bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{fps:.0f}")
@@ -364,7 +380,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                         t_window, it_window = None, it
                     del batch  # free it before the collector writes and clones the next one
                     if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
-                        checkpoint = _save(parts, loop, it, curve, exact=False, metrics=metrics, last=checkpoint)
+                        checkpoint = _save(parts, run, it, curve, exact=False, metrics=metrics, last=checkpoint)
                     if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
                         os._exit(137)  # the test of resume: die like a killed process
                     if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
@@ -374,7 +390,7 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
                     t_window = t_collect if t_window is None else t_window
             finally:
                 collector.shutdown(close_env=False)
-            checkpoint = _save(parts, loop, it, curve, exact=loop.exact_resume and not stopped, metrics=metrics,
+            checkpoint = _save(parts, run, it, curve, exact=loop.exact_resume and not stopped, metrics=metrics,
                                last=checkpoint)  # fmt: skip
             if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
                 stopped = True
@@ -383,5 +399,5 @@ def train(parts: StageParts, loop: LoopConfig, *, logger=None) -> TrainResult:
     if stopped:
         print(f"[dexhier] wall-clock budget of {loop.max_minutes} min spent at iteration {it}/{total}; "
               f"checkpoint {checkpoint}")
-    return TrainResult(iterations=it, frames=it * loop.frames_per_batch, curve=curve, checkpoint=checkpoint,
+    return TrainResult(iterations=it, frames=it * frames_per_batch, curve=curve, checkpoint=checkpoint,
                        stopped_early=stopped)

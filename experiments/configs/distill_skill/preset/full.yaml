@@ -2,15 +2,14 @@
 # One GPU: 16,384 worlds, horizon 8; one pass of 16,384-sample minibatches: one gradient step per
 # env step, as HORA's stage 2.
 device: cuda
-float32_matmul_precision: high   # TF32 tensor cores for float32 matmuls
+float32_matmul_precision: high   # float32 matmuls on TF32 tensor cores
 total_frames: 500_000_000
-horizon: 8
-checkpoint_every: 250   # 32.8M frames per segment
+checkpoint_every: 250            # 32.8M frames per segment
 log_every: 5
 env:
-  depth: true  # the student skill / baseline see rendered depth
+  depth: true                    # the student sees rendered depth
   num_worlds: 16384
 distill:
   minibatch_size: 16384
 teacher:
-  checkpoint: teacher  # the teacher of record (checkpoints/skill_teacher)
+  checkpoint: teacher            # the teacher of record (checkpoints/skill_teacher)

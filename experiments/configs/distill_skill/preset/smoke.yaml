@@ -1,9 +1,7 @@
 # @package _global_
-# CPU smoke: 4 worlds, 3 iterations of 8 steps, tiny student, random teacher.
-device: cpu
+# CPU smoke: 4 worlds, 3 iterations of 8 steps, a tiny student, a random teacher.
 out_dir: runs/${stage}/smoke-seed${seed}
 total_frames: 96
-horizon: 8
 checkpoint_every: 2
 env:
   num_worlds: 4
@@ -11,7 +9,6 @@ teacher:
   allow_untrained: true
 model:
   student:
-    history_steps: 30
     d_model: 16
     num_heads: 2
     num_layers: 1

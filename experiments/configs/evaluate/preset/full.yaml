@@ -1,7 +1,7 @@
 # @package _global_
+# One GPU: 1,024 episodes per row.
 device: cuda
 episodes: 1024
-episode_length: 400
 env:
   depth: true  # the student skill / baseline see rendered depth
 sweeps:

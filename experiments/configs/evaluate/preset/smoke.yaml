@@ -1,7 +1,6 @@
 # @package _global_
 # CPU smoke: 4 episodes of 10 steps per row, untrained tiny networks, one protocol, two levels
 # per sweep, a 6-frame video.
-device: cpu
 episodes: 4
 episode_length: 10
 protocols: [so3]
@@ -17,7 +16,6 @@ video:
 allow_untrained: true
 skill:
   options:
-    history_steps: 30
     d_model: 16
     num_heads: 2
     num_layers: 1

@@ -1,8 +1,7 @@
 # @package _global_
-# One GPU: 400-step episodes, 32 per (axis, object variant): 96 per (axis, object) for the
-# three-scale objects; every object of both sets; the skills of record.
+# One GPU: 32 episodes per (axis, object variant): 96 per (axis, object) for the three-scale
+# objects; every object of both sets; the skills of record.
 device: cuda
-episode_length: 400
 episodes_per_variant: 32
 teacher:
   checkpoint: teacher  # the teacher of record (checkpoints/skill_teacher); null skips it

@@ -1,7 +1,6 @@
 # @package _global_
 # CPU smoke: untrained random teacher and student, 10-step episodes, one episode per (axis,
 # variant), two objects per set, a small 4-frame video per skill and axis.
-device: cpu
 episode_length: 10
 episodes_per_variant: 1
 objects: [cylinder_square, tennis_ball, tiny_cube, lemon]
@@ -10,7 +9,6 @@ teacher:
 student:
   allow_untrained: true
   options:
-    history_steps: 30
     d_model: 16
     num_heads: 2
     num_layers: 1

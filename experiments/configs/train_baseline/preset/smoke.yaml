@@ -1,9 +1,7 @@
 # @package _global_
 # CPU smoke: 4 worlds, 3 iterations of 8 steps, tiny networks.
-device: cpu
 out_dir: runs/${stage}/smoke-seed${seed}
 total_frames: 96
-horizon: 8
 checkpoint_every: 2
 env:
   num_worlds: 4

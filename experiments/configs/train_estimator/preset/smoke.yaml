@@ -1,16 +1,13 @@
 # @package _global_
-# CPU smoke: 4 worlds, 3 iterations of 8 steps, untrained tiny planner/skill/estimator.
-device: cpu
+# CPU smoke: 4 worlds, 3 iterations of 8 steps, an untrained tiny planner, skill and estimator.
 out_dir: runs/${stage}/smoke-seed${seed}
 total_frames: 96
-horizon: 8
 checkpoint_every: 2
 env:
   num_worlds: 4
 allow_untrained: true
 skill:
   options:
-    history_steps: 30
     d_model: 16
     num_heads: 2
     num_layers: 1

@@ -1,16 +1,13 @@
 # @package _global_
-# CPU smoke: 4 worlds, 3 iterations of 8 steps, tiny networks, random student skill.
-device: cpu
+# CPU smoke: 4 worlds, 3 iterations of 8 steps, tiny networks, a random student skill.
 out_dir: runs/${stage}/smoke-seed${seed}
 total_frames: 96
-horizon: 8
 checkpoint_every: 2
 env:
   num_worlds: 4
 skill:
   allow_untrained: true
   options:
-    history_steps: 30
     d_model: 16
     num_heads: 2
     num_layers: 1

@@ -1,9 +1,7 @@
 # @package _global_
-# CPU smoke: 4 worlds, 8-step horizon, 3 iterations, small networks (~1 min on 2 cores).
-device: cpu
+# CPU smoke: 4 worlds, 3 iterations of 8 steps, small networks.
 out_dir: runs/${stage}/smoke-seed${seed}
 total_frames: 96
-horizon: 8
 checkpoint_every: 2
 env:
   num_worlds: 4

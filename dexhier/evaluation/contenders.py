@@ -17,22 +17,25 @@ import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
-from omegaconf import DictConfig
 
-from dexhier.modules import StateEstimator, make_from_scratch_actor
-from dexhier.training.checkpoint import load_checkpoint
-from stages.baseline import baseline_config
-from stages.estimator import estimator_config, load_baseline, load_hierarchy
-from stages.evaluation import (
-    checkpoint_list,
+from dexhier.envs import ReorientConfig
+from dexhier.evaluation.episodes import (
     estimator_from,
     evaluate_flat,
     evaluate_hierarchy,
     heuristic_policy,
 )
-from stages.stage2 import EstimateFedActor
+from dexhier.evaluation.runs import checkpoint_list
+from dexhier.modules import EstimateFedActor, StateEstimator, make_from_scratch_actor
+from dexhier.stages.baseline import load_baseline
+from dexhier.stages.estimator import load_hierarchy
+from dexhier.training.checkpoint import load_checkpoint
+
+if TYPE_CHECKING:
+    from dexhier.evaluation.evaluate import EvaluateConfig
 
 POLICIES = ("hierarchy", "heuristic", "baseline")
 STATES = ("noisy", "estimate")
@@ -47,35 +50,35 @@ class Contender:
         policy: ``hierarchy`` | ``heuristic`` | ``baseline``.
         state: ``noisy`` | ``estimate``.
         module: the policy module (a ``HierarchicalPolicy`` or a flat actor).
-        run: env options → the figures of :func:`stages.evaluation.run_episodes`.
+        run: env config → the figures of :func:`dexhier.evaluation.episodes.run_episodes`.
         skill_spec: the skill's spec for hierarchical policies (None for flat ones).
     """
 
     policy: str
     state: str
     module: torch.nn.Module
-    run: Callable[[Mapping], dict]
+    run: Callable[[ReorientConfig], dict]
     skill_spec: dict | None = None
 
     @property
     def name(self) -> str:
         return f"{self.policy}/{self.state}"
 
-    def evaluate(self, env_options: Mapping) -> dict:
-        """A table row: ``policy``, ``state`` and the figures on ``env_options``."""
-        return {"policy": self.policy, "state": self.state, **self.run(env_options)}
+    def evaluate(self, env: ReorientConfig) -> dict:
+        """A table row: ``policy``, ``state`` and the figures on the env of ``env``."""
+        return {"policy": self.policy, "state": self.state, **self.run(env)}
 
 
 CHECKPOINT_OPTIONS = ("planner_checkpoint", "estimator_checkpoint", "baseline_checkpoint",
                       "baseline_estimator_checkpoint")  # fmt: skip
 
 
-def checkpoint_lists(cfg: DictConfig) -> dict[str, list[str]]:
-    """Each checkpoint option as a list, one entry per seed (see :func:`stages.evaluation.checkpoint_list`).
+def checkpoint_lists(cfg: EvaluateConfig) -> dict[str, list[str]]:
+    """Each checkpoint option as a list, one entry per seed (see :func:`dexhier.evaluation.runs.checkpoint_list`).
 
     An estimator list pairs with its policy's list by position (the estimator trained on that
     seed's rollouts), so it is empty or as long as the policy's."""
-    lists = {opt: checkpoint_list(cfg.get(opt), option=opt) for opt in CHECKPOINT_OPTIONS}
+    lists = {opt: checkpoint_list(getattr(cfg, opt), option=opt) for opt in CHECKPOINT_OPTIONS}
     for est, policy in (("estimator_checkpoint", "planner_checkpoint"),
                         ("baseline_estimator_checkpoint", "baseline_checkpoint")):  # fmt: skip
         if lists[est] and len(lists[est]) != len(lists[policy]):
@@ -84,7 +87,7 @@ def checkpoint_lists(cfg: DictConfig) -> dict[str, list[str]]:
     return lists
 
 
-def seed_count(cfg: DictConfig) -> int:
+def seed_count(cfg: EvaluateConfig) -> int:
     """How many seeds (checkpoint indices) an evaluation runs: the longer policy list, or one
     untrained seed for a smoke run (``allow_untrained``) without checkpoints."""
     lists = checkpoint_lists(cfg)
@@ -96,7 +99,7 @@ def _entry(values: list[str], seed: int) -> str | None:
     return values[seed] if seed < len(values) else None
 
 
-def _estimator(path: str | None, cfg: DictConfig, device: torch.device) -> StateEstimator | None:
+def _estimator(path: str | None, cfg: EvaluateConfig, device: torch.device) -> StateEstimator | None:
     """The hierarchy's estimator (reads z), untrained for a smoke run, or None (no stage-2 rows)."""
     if path is not None:
         return estimator_from(path, device)
@@ -104,23 +107,21 @@ def _estimator(path: str | None, cfg: DictConfig, device: torch.device) -> State
         warnings.warn("estimator_checkpoint=null: NO hierarchy/heuristic stage-2 (estimate) rows", stacklevel=3)
         return None
     warnings.warn("estimator_checkpoint=null: evaluating an UNTRAINED estimator (smoke)", stacklevel=3)
-    return StateEstimator(estimator_config(cfg.model.estimator, skill_feedback=True)).to(device)
+    return StateEstimator(cfg.model.estimator.resolved(skill_feedback=True)).to(device)
 
 
-def _baseline(path: str | None, cfg: DictConfig, device: torch.device):
+def _baseline(path: str | None, cfg: EvaluateConfig, device: torch.device):
     """(actor, FromScratchConfig) of ``path``, untrained for a smoke run, or None (no baseline rows)."""
     if path is None:
         if not cfg.allow_untrained:
             warnings.warn("baseline_checkpoint=null: NO baseline rows in the table or the sweeps", stacklevel=3)
             return None
         warnings.warn("baseline_checkpoint=null: evaluating an UNTRAINED baseline (smoke)", stacklevel=3)
-        net_cfg = baseline_config(cfg.model.baseline)
-        return make_from_scratch_actor(net_cfg).to(device), net_cfg
-    actor, net_cfg, _ = load_baseline(path, device)
-    return actor, net_cfg
+        return make_from_scratch_actor(cfg.model.baseline).to(device), cfg.model.baseline
+    return load_baseline(path, device)
 
 
-def _baseline_estimator(path: str | None, cfg: DictConfig, device: torch.device, actor) -> StateEstimator | None:
+def _baseline_estimator(path: str | None, cfg: EvaluateConfig, device: torch.device, actor) -> StateEstimator | None:
     """The baseline's own estimator (no z; a train_estimator run on the baseline's rollouts),
     untrained for a smoke run, or None (no baseline stage-2 row)."""
     if path is None:
@@ -129,7 +130,7 @@ def _baseline_estimator(path: str | None, cfg: DictConfig, device: torch.device,
                           "baseline's own estimator with train_estimator.py baseline_checkpoint=...", stacklevel=3)
             return None
         warnings.warn("baseline_estimator_checkpoint=null: an UNTRAINED baseline estimator (smoke)", stacklevel=3)
-        return StateEstimator(estimator_config(cfg.model.estimator, skill_feedback=False)).to(device)
+        return StateEstimator(cfg.model.estimator.resolved(skill_feedback=False)).to(device)
     state = load_checkpoint(path, map_location=device, modules=["estimator", "actor"], extra=["estimator_spec"],
                             producer="train_estimator with baseline_checkpoint=")  # fmt: skip
     estimator = estimator_from(path, device)
@@ -143,16 +144,20 @@ def _baseline_estimator(path: str | None, cfg: DictConfig, device: torch.device,
     return estimator
 
 
-def _hierarchical(cfg: DictConfig, device: torch.device, planner: str | None, estimator_path: str | None,
+def _untrained(cfg: EvaluateConfig):
+    return (cfg.skill, cfg.model.planner) if cfg.allow_untrained else None
+
+
+def _hierarchical(cfg: EvaluateConfig, device: torch.device, planner: str | None, estimator_path: str | None,
                   common: dict) -> tuple[dict[str, Contender], list[str]]:  # fmt: skip
     """The hierarchy and heuristic contenders of one planner (and its estimator); the names
     left out for want of an estimator."""
     estimator = _estimator(estimator_path, cfg, device)
-    noisy, spec, _ = load_hierarchy(planner, cfg, device, estimator=None)
-    threshold = float(cfg.env.success_threshold)
+    noisy, spec, _ = load_hierarchy(planner, untrained=_untrained(cfg), device=device, estimator=None)
+    threshold = cfg.env.success_threshold
     modules = {"hierarchy/noisy": noisy, "heuristic/noisy": heuristic_policy(noisy.skill, noisy.config, threshold, device)}
     if estimator is not None:
-        estimated, _, _ = load_hierarchy(planner, cfg, device, estimator=estimator)
+        estimated, _, _ = load_hierarchy(planner, untrained=_untrained(cfg), device=device, estimator=estimator)
         estimated.skill.load_state_dict(noisy.skill.state_dict())
         estimated.planner.load_state_dict(noisy.planner.state_dict())
         modules["hierarchy/estimate"] = estimated
@@ -166,7 +171,7 @@ def _hierarchical(cfg: DictConfig, device: torch.device, planner: str | None, es
     return out, ([] if estimator is not None else ["hierarchy/estimate", "heuristic/estimate"])
 
 
-def _flat(cfg: DictConfig, device: torch.device, baseline: str | None, estimator_path: str | None,
+def _flat(cfg: EvaluateConfig, device: torch.device, baseline: str | None, estimator_path: str | None,
           common: dict) -> tuple[dict[str, Contender], list[str]]:  # fmt: skip
     """The baseline contenders of one baseline checkpoint (and its own estimator); the names left out."""
     built = _baseline(baseline, cfg, device)
@@ -185,16 +190,13 @@ def _flat(cfg: DictConfig, device: torch.device, baseline: str | None, estimator
     return out, []
 
 
-def build_contenders(cfg: DictConfig, device: torch.device, *,
+def build_contenders(cfg: EvaluateConfig, device: torch.device, *,
                      seed: int = 0) -> tuple[dict[str, Contender], dict[str, str]]:  # fmt: skip
     """The contenders of checkpoint index ``seed`` (see :func:`checkpoint_lists`) by name, and
     the missing ones, name → the option that would give them. A policy whose list is shorter
     than ``seed`` has no contenders at that index (it is not missing: it has fewer seeds)."""
-    if cfg.skill.get("autocast") is not None:
-        raise ValueError("evaluate runs every contender in full precision, so that one table compares them; "
-                         "drop skill.autocast")
     lists = checkpoint_lists(cfg)
-    common = dict(steps=int(cfg.episode_length), device=device, seed=int(cfg.seed))
+    common = dict(steps=cfg.episode_length, device=device, seed=cfg.seed)
     out, missing = {}, {}
     families = (("planner_checkpoint", "estimator_checkpoint", _hierarchical, ("hierarchy", "heuristic")),
                 ("baseline_checkpoint", "baseline_estimator_checkpoint", _flat, ("baseline",)))  # fmt: skip
@@ -211,14 +213,14 @@ def build_contenders(cfg: DictConfig, device: torch.device, *,
     return out, missing
 
 
-def planner_success(cfg: DictConfig, device: torch.device, planner: Path, estimator: Path | None, *,
-                    env_options: Mapping) -> float:  # fmt: skip
-    """Success (a share) of a planner checkpoint on ``env_options``: from the noisy state, or
+def planner_success(cfg: EvaluateConfig, device: torch.device, planner: Path, estimator: Path | None, *,
+                    env: ReorientConfig) -> float:  # fmt: skip
+    """Success (a share) of a planner checkpoint on the env of ``env``: from the noisy state, or
     driven by the estimator checkpoint ``estimator`` (stage 2). For collating Fig. 6."""
     est = None if estimator is None else estimator_from(str(estimator), device)
-    policy, spec, _ = load_hierarchy(str(planner), cfg, device, estimator=est)
-    return evaluate_hierarchy(policy, spec, env_options, steps=int(cfg.episode_length), device=device,
-                              seed=int(cfg.seed))["success"]  # fmt: skip
+    policy, spec, _ = load_hierarchy(str(planner), untrained=None, device=device, estimator=est)
+    return evaluate_hierarchy(policy, spec, env, steps=cfg.episode_length, device=device,
+                              seed=cfg.seed)["success"]  # fmt: skip
 
 
 def select(contenders: Mapping[str, Contender], names: Sequence[str], *, purpose: str) -> list[Contender]:

@@ -1,5 +1,5 @@
 """Rotation-skill evaluation: how fast a skill turns the object about each commanded axis, and
-how long it holds it, per object (``experiments/evaluate_skill.py``).
+how long it holds it, per object (the pieces of :mod:`dexhier.evaluation.evaluate_skill`).
 
 One env per (skill, object set) runs one deterministic episode per world, its first, from the
 grasp cache with every world starting at step 0. The worlds cover every (axis, object variant)
@@ -20,7 +20,7 @@ Figures per (skill, axis, object), from :func:`skill_figures`:
 - ``rotate_reward``: the sum of ``("info", "rotate_reward")`` over an episode's held steps,
   averaged over the episodes.
 - ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``: per-step means over the first
-  episodes, faulted steps left out (as ``stages.evaluation.episode_figures``).
+  episodes, faulted steps left out (as ``dexhier.evaluation.episodes.episode_figures``).
 - ``sim_faults``: faulted steps within the first episodes; ``episodes``: worlds in the group.
 """
 
@@ -39,16 +39,17 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from tqdm.auto import tqdm
 
 from dexhier import keys
+from dexhier.config import updated
+from dexhier.envs import RotationConfig
 from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
-from dexhier.envs.rotation import COMMANDED_AXIS
 from dexhier.envs.video import RolloutRecorder, VideoConfig
+from dexhier.evaluation.episodes import METRICS
+from dexhier.modules import SkillAsPolicy
 from dexhier.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
+from dexhier.stages.hierarchy import skill_primers
+from dexhier.stages.skills import StudentSource, TeacherSource, history_steps_of, load_skill
 from dexhier.training.env_factory import make_env
 from dexhier.training.env_stack import EnvStackConfig, make_env_stack
-from stages.distill import SkillAsPolicy
-from stages.evaluation import METRICS
-from stages.hierarchy import skill_primers
-from stages.skills import history_steps_of, load_skill
 
 AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # commanded axis ids 0..5
 OBJECT_SETS = {"train": TRAIN_OBJECTS, "held-out": HELDOUT_OBJECTS}
@@ -68,20 +69,16 @@ class Skill:
 @dataclass(frozen=True)
 class SkillVideoConfig:
     """The rendered rollout video of each skill per commanded axis (the first object set's first
-    variant), ``skill_<skill>_<axis>.mp4`` (GIF without the ``video`` extra); the values are the
-    config's ``video`` section.
+    variant), ``skill_<skill>_<axis>.mp4`` (GIF without the ``video`` extra)."""
 
-    Args:
-        enabled: write the videos (needs an OpenGL backend for MuJoCo's renderer, see
-            ``dexhier.envs.video``).
-        steps: frames (control steps from the episode start; at most the episode length).
-        width / height: pixels of each frame.
-    """
-
-    enabled: bool
-    steps: int
+    enabled: bool = True
+    """Write the videos (needs an OpenGL backend for MuJoCo's renderer, see ``dexhier.envs.video``)."""
+    steps: int = 60
+    """Frames: control steps from the episode start (at most the episode length)."""
     width: int = 480
+    """Pixels of each frame, across."""
     height: int = 360
+    """Pixels of each frame, down."""
 
     def __post_init__(self) -> None:
         if self.steps < 1:
@@ -170,19 +167,18 @@ def world_axes(axes: Sequence[int], variants: int, episodes_per_variant: int) ->
     return torch.tensor(list(axes), dtype=torch.long)[slot]
 
 
-def load_skills(slots: Mapping[str, Mapping], *, device: torch.device) -> list[Skill]:
-    """The skills of the ``teacher`` / ``student`` sections (``checkpoint``, ``allow_untrained``,
-    ``options``): a null checkpoint skips the slot, or with ``allow_untrained`` gives an
-    untrained random skill (smoke runs)."""
+def load_skills(slots: Mapping[str, TeacherSource | StudentSource], *, device: torch.device) -> list[Skill]:
+    """The skills of the ``teacher`` / ``student`` sections: a null checkpoint skips the slot, or
+    with ``allow_untrained`` gives an untrained random skill (smoke runs)."""
     skills = []
     for name in SKILL_SLOTS:
         slot = slots[name]
-        if slot["checkpoint"] is None and not slot["allow_untrained"]:
+        if slot.checkpoint is None and not slot.allow_untrained:
             continue
-        module, spec = load_skill(slot["checkpoint"], device=device, allow_untrained=bool(slot["allow_untrained"]),
-                                  kind=name, options=slot["options"])  # fmt: skip
+        module, spec = load_skill(slot.checkpoint, device=device, allow_untrained=slot.allow_untrained, kind=name,
+                                  options=slot.options, option=f"{name}.checkpoint")  # fmt: skip
         if spec["kind"] != name:
-            raise ValueError(f"{name}.checkpoint={slot['checkpoint']} holds a {spec['kind']} skill; "
+            raise ValueError(f"{name}.checkpoint={slot.checkpoint} holds a {spec['kind']} skill; "
                              f"pass it as {spec['kind']}.checkpoint")
         skills.append(Skill(name, module.eval(), spec))
     if not skills:
@@ -191,24 +187,18 @@ def load_skills(slots: Mapping[str, Mapping], *, device: torch.device) -> list[S
     return skills
 
 
-def skill_env(env_options: Mapping, skill: Skill, objects: Sequence[str], num_worlds: int, *,
+def skill_env(env: RotationConfig, skill: Skill, objects: Sequence[str], num_worlds: int, *,
               device: torch.device, seed: int):
-    """The rotation env for ``skill`` on ``objects`` with ``num_worlds`` worlds: depth for the
-    student, the skill's joint history and primers (as its training stage builds them)."""
-    scene = dict(env_options.get("scene") or {})
-    given = sorted(set(env_options) & {"num_worlds", "depth"}) + (["scene.objects"] if "objects" in scene else [])
-    if given:
-        raise ValueError(f"env options {given} are set by the evaluation (worlds from episodes_per_variant, "
-                         "depth for the student, objects from object_sets and objects); drop them from env")
-    opts = {**env_options, "num_worlds": num_worlds, "depth": skill.spec["kind"] == "student",
-            "scene": {**scene, "objects": list(objects)}}
-    env = make_env("rotation", opts, device=str(device), seed=seed)
+    """The rotation env of ``env`` for ``skill`` on ``objects`` with ``num_worlds`` worlds: depth
+    for the student, the skill's joint history and primers (as its training stage builds them)."""
+    opts = {"num_worlds": num_worlds, "depth": skill.spec["kind"] == "student", "scene": {"objects": list(objects)}}
+    base = make_env(updated(env, opts), device=str(device), seed=seed)
     stack = EnvStackConfig(joint_history=history_steps_of(skill.spec))
-    return make_env_stack(env, stack, extra=skill_primers(skill.module))
+    return make_env_stack(base, stack, extra=skill_primers(skill.module))
 
 
 _ROOT_KEYS = (keys.OBJECT_QUAT, keys.ROT_AXIS)
-_NEXT_KEYS = (keys.OBJECT_QUAT, "done", "terminated", *(("info", k) for k in ("rotate_reward", "sim_faults", *METRICS)))
+_NEXT_KEYS = (keys.OBJECT_QUAT, keys.DONE, keys.TERMINATED, *(keys.info_key(k) for k in ("rotate_reward", "sim_faults", *METRICS)))
 
 
 @torch.no_grad()
@@ -219,8 +209,8 @@ def run_skill(env, skill: Skill, axis_ids: torch.Tensor, *, steps: int,
     ``video_steps`` steps (frame t: the state the skill acts on at step t)."""
     policy = SkillAsPolicy(skill.module)
     axis_ids = axis_ids.to(env.device)
-    td = env.reset(TensorDict({COMMANDED_AXIS: axis_ids}, batch_size=env.batch_size, device=env.device))
-    if not torch.equal(td.get("rot_axis_id"), axis_ids):
+    td = env.reset(TensorDict({keys.COMMANDED_AXIS_ID: axis_ids}, batch_size=env.batch_size, device=env.device))
+    if not torch.equal(td.get(keys.ROT_AXIS_ID), axis_ids):
         raise RuntimeError("the env did not take the commanded axes (commanded_axis_id did not reach it)")
     records = []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -237,28 +227,27 @@ def run_skill(env, skill: Skill, axis_ids: torch.Tensor, *, steps: int,
     return torch.stack(records, dim=1).cpu()
 
 
-def evaluate_skill_set(env_options: Mapping, skill: Skill, set_name: str, objects: Sequence[str], *,
+def evaluate_skill_set(env: RotationConfig, skill: Skill, set_name: str, objects: Sequence[str], *,
                        axes: Sequence[int], episodes_per_variant: int, device: torch.device, seed: int,
                        video: SkillVideoConfig | None = None, video_dir: Path | None = None,
                        progress: bool = False) -> tuple[list[dict], list[Path]]:
     """The rows of ``skill`` on one object set (one per axis × object) and, with ``video``, the
-    paths of its per-axis videos in ``video_dir``; the episodes last
-    ``env_options["episode_length"]`` steps."""
+    paths of its per-axis videos in ``video_dir``; the episodes last ``env.episode_length`` steps."""
     variants = num_variants(objects)
     axis_ids = world_axes(axes, variants, episodes_per_variant)
-    env = skill_env(env_options, skill, objects, len(axis_ids), device=device, seed=seed)
-    env.set_seed(seed)
+    stack = skill_env(env, skill, objects, len(axis_ids), device=device, seed=seed)
+    stack.set_seed(seed)
     recorders: list[RolloutRecorder] = []
     try:
-        base = env.base_env
+        base = stack.base_env
         if base.scene.num_variants != variants:
             raise RuntimeError(f"the scene has {base.scene.num_variants} variants, the world layout {variants}")
         steps = base.config.episode_length
         if video is not None and video.enabled:
             config = VideoConfig(width=video.width, height=video.height, overlays=("axis", "text"))
             # the first variant's first world per axis
-            recorders = [RolloutRecorder(env, world=int(a) * variants, config=config) for a in range(len(axes))]
-        data = run_skill(env, skill, axis_ids, steps=steps, recorders=recorders,
+            recorders = [RolloutRecorder(stack, world=int(a) * variants, config=config) for a in range(len(axes))]
+        data = run_skill(stack, skill, axis_ids, steps=steps, recorders=recorders,
                          video_steps=min(video.steps, steps) if recorders else 0, progress=progress)  # fmt: skip
         world_object = [base.scene.variants[v].object_name for v in base.sim.variant_ids.tolist()]
         rows = []
@@ -276,7 +265,7 @@ def evaluate_skill_set(env_options: Mapping, skill: Skill, set_name: str, object
     finally:
         for recorder in recorders:
             recorder.close()
-        env.close()
+        stack.close()
 
 
 # -- outputs ------------------------------------------------------------------------------------

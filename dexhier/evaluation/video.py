@@ -9,7 +9,6 @@ image the student sees sits in a corner. The episode auto-resets if the object d
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,16 +16,16 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
-from dexhier.envs.video import RolloutRecorder
-from dexhier.envs.video import VideoConfig as RenderConfig
-from stages.contenders import Contender
-from stages.evaluation import with_goal
-from stages.hierarchy import hierarchy_env
+from dexhier.envs import ReorientConfig
+from dexhier.envs.video import RolloutRecorder, VideoConfig
+from dexhier.evaluation.contenders import Contender
+from dexhier.evaluation.episodes import with_goal
+from dexhier.stages.hierarchy import hierarchy_env
 
 
 @dataclass(frozen=True)
-class VideoConfig:
-    """The rollout video (``rollout.mp4``; GIF without the ``video`` extra).
+class RolloutVideoConfig:
+    """The rollout video (``rollout.mp4``; GIF without the ``video`` extra), the ``video`` section.
 
     Args:
         enabled: write it (needs an OpenGL backend for MuJoCo's renderer).
@@ -52,7 +51,7 @@ class VideoConfig:
 
 
 @torch.no_grad()
-def write_rollout_video(contender: Contender, env_options: Mapping, cfg: VideoConfig, path: Path, *,
+def write_rollout_video(contender: Contender, env: ReorientConfig, cfg: RolloutVideoConfig, path: Path, *,
                         device, seed: int) -> Path:
     """Runs ``contender`` in one world for ``cfg.steps`` steps, renders each step and writes
     the video to ``path``; returns the path written."""
@@ -60,19 +59,19 @@ def write_rollout_video(contender: Contender, env_options: Mapping, cfg: VideoCo
     if contender.skill_spec is None or getattr(policy, "estimator", None) is None:
         raise ValueError(f"video.contender={contender.name!r}: the video needs a hierarchical policy with an "
                          "estimator (hierarchy/estimate or heuristic/estimate)")
-    env = hierarchy_env(with_goal(env_options, cfg.protocol, 1), policy=policy, skill_spec=contender.skill_spec,
-                        device=device, seed=seed)  # fmt: skip
-    env.set_seed(seed)
-    render = RenderConfig(width=cfg.width, height=cfg.height, depth_inset=env.base_env.camera is not None)
+    stack = hierarchy_env(with_goal(env, cfg.protocol, 1), policy=policy, skill_spec=contender.skill_spec,
+                          device=device, seed=seed)  # fmt: skip
+    stack.set_seed(seed)
+    render = VideoConfig(width=cfg.width, height=cfg.height, depth_inset=stack.base_env.camera is not None)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with RolloutRecorder(env, world=0, config=render) as recorder:
-            td = env.reset()
+        with RolloutRecorder(stack, world=0, config=render) as recorder:
+            td = stack.reset()
             with set_exploration_type(ExplorationType.DETERMINISTIC):
                 for _ in tqdm(range(cfg.steps), desc="video rollout", disable=not cfg.progress):
                     td = policy(td)
                     recorder.record(td)
-                    _, td = env.step_and_maybe_reset(td)
+                    _, td = stack.step_and_maybe_reset(td)
             return recorder.write(path)
     finally:
-        env.close()
+        stack.close()

@@ -1,0 +1,105 @@
+"""Run one training stage from its hydra config: typed config, seed, logger, loop, summary.
+
+A :class:`Stage` pairs a stage's config dataclass (a :class:`~dexhier.stages.config.TrainStageConfig`)
+with its builder, and registers the config's defaults with hydra (``<name>_defaults``, see
+:mod:`dexhier.stages.config`). :func:`run_stage` builds the typed config from the composed one,
+builds the stage and trains it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from dexhier.envs import InHandConfig
+from dexhier.stages.config import TrainStageConfig, from_hydra, register
+from dexhier.training import StageParts, TrainResult, make_logger, train
+from dexhier.training.checkpoint import resolve_resume
+
+
+@dataclass(frozen=True)
+class Stage:
+    """A training stage: its name, its config dataclass and the builder of its parts.
+
+    Making one registers the config's defaults with hydra as ``<name>_defaults``.
+    """
+
+    name: str
+    config: type[TrainStageConfig]
+    build: Callable[[Any, torch.device], StageParts]
+
+    def __post_init__(self) -> None:
+        register(self.name, self.config)
+
+    def config_from(self, cfg: Any) -> Any:
+        """The stage's typed config from a composed hydra config (see ``from_hydra``)."""
+        return from_hydra(self.config, cfg)
+
+
+def check_device(device: str) -> torch.device:
+    """``torch.device(device)``; raises when CUDA is asked for and absent."""
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError(f"device={device!r} but CUDA is not available; use device=cpu (and preset=smoke)")
+    return dev
+
+
+def quiet_warp() -> None:
+    """Silence Warp's per-kernel load messages (they drown the progress bar)."""
+    try:
+        import warp as wp
+    except ImportError:
+        return
+    wp.config.log_level = wp.LOG_WARNING
+
+
+def video_env_config(env: InHandConfig) -> InHandConfig:
+    """A stage's env config for its rollout videos: one world, a full first episode."""
+    return dataclasses.replace(env, num_worlds=1, stagger_episodes=False)
+
+
+def recorded_config(cfg: Any) -> dict:
+    """The run's config as a checkpoint records it: the composed tree, resolved, without hydra's own."""
+    from omegaconf import DictConfig, OmegaConf
+
+    tree = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    tree.pop("hydra", None)
+    return tree
+
+
+def run_stage(cfg: Mapping | Any, stage: Stage) -> TrainResult:
+    """Build the stage from the composed config ``cfg``, train it, write ``summary.json``;
+    returns the loop's result."""
+    quiet_warp()
+    config = stage.config_from(cfg)
+    device = check_device(config.device)
+    resolve_resume(config.resume, config.out_dir)  # a refused out_dir or a missing checkpoint fails before the build
+    torch.set_float32_matmul_precision(config.float32_matmul_precision)
+    torch.manual_seed(config.seed)
+    parts = stage.build(config, device)
+    record = recorded_config(cfg)
+    out_dir = Path(config.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    logger = make_logger(config.logger, out_dir=out_dir, exp_name=config.run_name or config.stage,
+                         project=config.wandb_project, config=record)  # fmt: skip
+    try:
+        result = train(parts, config, config=record, logger=logger)
+    finally:
+        parts.env.close()
+        if logger is not None and hasattr(logger, "experiment") and hasattr(logger.experiment, "finish"):
+            logger.experiment.finish()
+    last = result.curve[-1] if result.curve else {}
+    summary = {"stage": config.stage, "iterations": result.iterations, "frames": result.frames,
+               "stopped_early": result.stopped_early, "checkpoint": str(result.checkpoint), "last": last}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if not result.curve:
+        warnings.warn("no iteration was logged (total_frames < one batch?)", stacklevel=2)
+    print(f"[dexhier] {config.stage}: {result.iterations} iterations, {result.frames} frames -> {out_dir}")
+    return result
