@@ -1,19 +1,16 @@
 #!/usr/bin/env bash
-# Every GPU check and benchmark of the project, results to $OUT (or ./gpu-out).
-# Usage on the device machine, after staging the packages (../shared/device/README.md):
-#   DEXHIER_GIT_REV=<rev> bash benchmarks/run_all_gpu.sh [GROUP...]
-# Groups: tests env depth train profile (default: all five, in that order; each fits one
-# 10-minute device call after the first compile), and `targets`: the open questions and the
-# issues' target rows only, most important first, for a lease of a few minutes (the new GPU
-# tests; ungrouped narrow-phase candidates, coarser hulls and the contact switches against
-# speed and grasp hold; the env's kernel profile with and without grouping; env steps/s and
-# the planner with and without it; the planner in float32 (no bf16 skill, no TF32); the
-# teacher; the planner's sync audit; depth at 16,384 x 64); `levers`: #5's planner target
-# alone, for one device call (the planner as configured and on the cheapest contacts, their
-# hold rates, the planner in float32). At most 8 files come back per call: keep each step's outputs few.
-# Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT
-# seconds, default 480); the summary lists the exit codes.
-# STEPS="name ..." runs only the named steps of the groups (to split a group over device calls).
+# Every GPU check and benchmark of the project, results to $OUT (or ./gpu-out), from the
+# repository root:
+#   bash benchmarks/run_all_gpu.sh [GROUP...]
+# Groups: tests env depth train profile (default: all five, in that order), and two selections:
+# `targets` (the GPU tests of the captured steps; the contact switches and coarser hulls against
+# speed and grasp hold; the env's kernel profile, env steps/s and the planner with and without
+# candidate grouping; the planner in float32; the teacher; the planner's sync audit; depth at
+# 16,384 x 64) and `levers` (the planner as configured and on the cheapest contacts, their hold
+# rates, the planner in float32).
+# Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
+# default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
+# the groups. DEXHIER_GIT_REV=<rev> names the revision where the tree has no .git.
 set -u
 out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
@@ -50,8 +47,8 @@ for g in $groups; do
       run profile_update_planner python benchmarks/profile_update.py --device cuda --num-worlds 16384 --stage planner --depth --no-ppo-cuda-graph --out "$out"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out" ;;
     targets)
-      # the open questions first: the new GPU tests, then the physics levers of #2 and #5
-      run gpu_tests_new python -m pytest -q tests/test_gpu.py tests/test_narrowphase.py -k "fast_math or phase_clock or planner_actor_samples or captured_substep"
+      # the GPU tests of the captured steps first, then the physics levers
+      run gpu_tests_new python -m pytest -q tests -k "fast_math or phase_clock or planner_actor_samples or captured_substep"
       run physics_hull python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default ungrouped_candidates hull_32 no_multiccd_no_self_collision --tag hull --out "$out"
       run profile_env python benchmarks/profile_env.py --device cuda --worlds 16384 --out "$out"
       run profile_env_ungrouped python benchmarks/profile_env.py --device cuda --worlds 16384 --no-group-candidates --out "$out"
@@ -60,16 +57,16 @@ for g in $groups; do
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
       run train_planner_ungrouped python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --no-group-candidates --out "$out/planner-ungrouped"
       # the planner on the cheapest contact setup physics_hull measures the hold rate of
-      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
+      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override env.scene.multiccd=false --override env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
       run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32"
       run train_teacher python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages teacher --out "$out/teacher"
       run sync_audit_planner python benchmarks/sync_audit.py --device cuda --num-worlds 16384 --stage planner --depth --out "$out"  # the policy forward at the target size
       run depth_16384_64 python benchmarks/depth_throughput.py --device cuda --worlds 16384 --resolutions 64 --fast-math --skip-mujoco --tag targets --out "$out" ;;
     levers)
-      # #5's 200k question in one device call: the planner as configured (grouped candidates on
-      # CUDA, bf16 skill, TF32), on the cheapest contacts, their hold rate, all in float32
+      # the planner as configured (grouped candidates on CUDA, bf16 skill, TF32), on the
+      # cheapest contacts, their hold rate, all in float32
       run train_planner python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --out "$out/planner"
-      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override +env.scene.multiccd=false --override +env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
+      run train_planner_fast_contacts python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --override env.scene.multiccd=false --override env.scene.hand.self_collision=false --out "$out/planner-fast-contacts"
       run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default no_multiccd_no_self_collision ungrouped_candidates --hold-sample 8 --tag hold --out "$out"
       run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers)"; exit 2 ;;

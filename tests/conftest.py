@@ -1,4 +1,7 @@
-"""Shared pytest set-up: the one CPU/GPU device helper and the `gpu` marker."""
+"""Shared pytest set-up: the CPU/GPU device fixture and the `gpu` marker (skipped without CUDA).
+
+Shared helpers (paths, the OpenGL probe, scenes, synthetic inputs) are in ``tests/helpers``.
+"""
 
 from __future__ import annotations
 
@@ -23,14 +26,3 @@ def pytest_collection_modifyitems(config, items):
 def device() -> str:
     """The device tests run on: CUDA when present, else the CPU."""
     return "cuda" if _cuda_available() else "cpu"
-
-
-def has_gl() -> bool:
-    """Whether MuJoCo's OpenGL renderer has a backend here (the rendered-video tests need one)."""
-    from dexhier.envs.video import select_gl_backend
-
-    try:
-        select_gl_backend()
-    except RuntimeError:
-        return False
-    return True

@@ -25,7 +25,7 @@ JOINT_NAMES = tuple(f"joint_{i}" for i in range(NUM_JOINTS))
 SIM_TO_HARDWARE = np.arange(NUM_JOINTS)  # hardware index of each sim joint
 HARDWARE_TO_SIM = np.argsort(SIM_TO_HARDWARE)
 
-# Limits (rad) from DESIGN.md, per finger joint j0..j3.
+# Joint limits of the Allegro hand (rad), per finger joint j0..j3.
 _FINGER_RANGES = ((-0.47, 0.47), (-0.196, 1.61), (-0.174, 1.709), (-0.227, 1.618))
 _THUMB_RANGES = ((0.263, 1.396), (-0.105, 1.163), (-0.189, 1.644), (-0.162, 1.719))
 JOINT_RANGES = np.array(_FINGER_RANGES * 3 + _THUMB_RANGES, dtype=np.float64)

@@ -11,7 +11,7 @@ from dexhier.render import CameraConfig, DepthNoiseConfig, DepthRendererConfig
 
 # The canonical grasp (sim = hardware joint order) and where the object is released into it.
 # Found by a cross-entropy search that maximised the grasp-cache acceptance rate (HORA's checks,
-# with the 0.25 joint noise, random orientations, tennis ball / cylinder / apple): ~27 %.
+# with the 0.25 joint noise, random orientations, tennis ball / cylinder / apple).
 CANONICAL_POSE = (0.03, 0.88, 0.83, 0.26, 0.02, 1.08, 0.45, 0.71, 0.36, 0.91, 0.68, 1.28,
                   1.02, 0.47, 1.40, 0.47)
 HAND_CENTRE = (-0.032, 0.024, 0.574)

@@ -87,17 +87,15 @@ class SceneConfig:
             collides as its convex hull with a single mesh geom.
         box_box_primitive: MuJoCo Warp only: collide box pairs (finger links with each other
             and the palm) with its analytic box-box routine (on by default here) instead of
-            GJK/EPA, MuJoCo Warp's own default. Same contacts, ~9 % more env steps/s at
-            16,384 worlds (``benchmarks/results/physics_variants-*``). Set through
+            GJK/EPA, MuJoCo Warp's own default: the same contacts, more cheaply. Set through
             ``mjDSBL_NATIVECCD`` on the Warp model only; classic MuJoCo, where that flag means
             something else, keeps its own default.
         group_candidates: run MuJoCo Warp's narrow phase on the broad-phase candidates
             stable-sorted by geom-pair type (``dexhier.envs.narrowphase``), so each warp of a
             GJK/EPA kernel works on one pair type. Same contacts; wraps a private MuJoCo Warp
-            function (checked against the pinned version). ``None`` (default): on for CUDA,
-            where it gave +40 % env steps/s and +27 % planner train frames/s at the same grasp
-            hold (H200, 16,384 worlds: 322.7k against 229.8k; 203.1k against 160.0k), off on
-            the CPU (unmeasured there). See :meth:`groups_candidates`.
+            function (checked against the pinned version). ``None`` (default): on for CUDA, where
+            no GPU lane then idles on a pair of another type, off on the CPU. See
+            :meth:`groups_candidates`.
     """
 
     objects: tuple[str, ...] = TRAIN_OBJECTS

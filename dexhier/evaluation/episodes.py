@@ -92,7 +92,6 @@ def estimator_from(checkpoint: str, device) -> StateEstimator:
     return est
 
 
-
 def evaluate_hierarchy(policy, spec, env: ReorientConfig, *, steps, device, seed) -> dict:
     """A ``HierarchicalPolicy`` (skill spec ``spec``) on the reorientation env of ``env``."""
     stack = hierarchy_env(env, policy=policy, skill_spec=spec, device=device, seed=seed)

@@ -27,7 +27,13 @@ import torch
 from tqdm.auto import tqdm
 
 from dexhier.envs import GOAL_PROTOCOLS, ReorientConfig
-from dexhier.evaluation.contenders import KNOWN, build_contenders, planner_success, seed_count, select
+from dexhier.evaluation.contenders import (
+    KNOWN,
+    build_contenders,
+    planner_success,
+    seed_count,
+    select,
+)
 from dexhier.evaluation.episodes import with_goal
 from dexhier.evaluation.fig3 import CurvesConfig, training_curves
 from dexhier.evaluation.fig6 import CollationConfig, collate_fig6, write_fig6

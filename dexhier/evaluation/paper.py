@@ -26,7 +26,6 @@ PAPER = {
 }  # fmt: skip
 
 
-
 # Table I's figures: (label, the evaluation row's state, its column).
 TABLE_FIGURES = (("success stage 1 %", "noisy", "success"), ("success stage 2 %", "estimate", "success"),
                  *((f"{METRIC_LABELS[m]} (stage 1)", "noisy", m) for m in METRICS))  # fmt: skip

@@ -25,7 +25,6 @@ def checkpoint_list(value, *, option: str) -> list[str]:
     return values
 
 
-
 GLOB_CHARS = frozenset("*?[")
 
 

@@ -103,7 +103,7 @@ class SweepsConfig:
     """What the sweeps run.
 
     Args:
-        contenders: ``<policy>/<state>`` names (see ``stages.contenders``) drawn in every sweep.
+        contenders: ``<policy>/<state>`` names (see ``dexhier.evaluation.contenders``) drawn in every sweep.
         protocol: the goal protocol of the sweeps (so3 | single | multi).
         progress: tqdm bar over (level, contender) pairs.
         noise, physics, objects: the three sweeps.

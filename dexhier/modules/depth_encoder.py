@@ -1,8 +1,7 @@
 """The depth CNN: one segmented depth frame ``[B, 1, H, W]`` → a 32-D embedding.
 
-DESIGN: Conv 1→8 (k7 s2), 8→16, 16→32, 32→32 (k3 s2), global average pool. The two middle
-kernels are not given there; we use k5 s2 and k3 s2, so a 40×40 crop goes 20→10→5→3 before
-pooling. ELU between layers. Any leading batch dimensions are accepted (``[*, 1, H, W]``).
+Layout: Conv 1→8 (k7 s2), 8→16 (k5 s2), 16→32 (k3 s2), 32→32 (k3 s2), global average pool, so
+a 40×40 crop goes 20→10→5→3 before pooling. ELU between layers. Any leading batch dimensions are accepted (``[*, 1, H, W]``).
 
 Example:
     >>> import torch

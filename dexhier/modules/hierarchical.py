@@ -26,7 +26,7 @@ The skill's parameters have ``requires_grad=False`` and it stays in eval mode ev
 ``ClipPPOLoss(policy.planner, make_planner_critic(cfg), entropy_coeff=cfg.entropy_coeffs())``;
 a critic that reads z on ``"next"`` needs the next observation's z there: the rollout's z_{t+1}
 within the batch, and :meth:`skill_latent` on the next observation after its last step
-(``stages.planner.PlannerLearner`` fills it in before GAE).
+(``dexhier.stages.planner.PlannerLearner`` fills it in before GAE).
 
 Example:
     >>> import torch

@@ -7,8 +7,8 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    bootstraps from ``("next", "terminated")``, so a timed-out episode keeps the value of its
    last observation, and ``("next", "done")`` cuts the trace. A sim fault is truncated too,
    but its world is rewound to its episode's start before it is observed, so that one step
-   bootstraps from the start state's value (faults are rare: 1 in the ~16M logged frames of the
-   2026-12-17 teacher run; there is no valid post-fault state to bootstrap from).
+   bootstraps from the start state's value (faults are rare, and there is no valid post-fault
+   state to bootstrap from).
 2. Optional value normalisation (``value_norm``): the critic learns running-normalised returns.
 3. ``epochs`` passes of shuffled minibatches (``SamplerWithoutReplacement`` over a
    ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads),
@@ -63,7 +63,7 @@ def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, con
         loss_critic_type="l2",
         normalize_advantage=config.normalize_advantage and config.advantage_norm_scope == "minibatch",
         clip_value=config.clip_epsilon if config.clip_value else None,
-        functional=False,  # no vmap/meta-RL here; saves ~0.3 ms host time per minibatch (CPU)
+        functional=False,  # no vmap/meta-RL here, and less host time per minibatch
         # HORA's bounds loss is ours alone (TorchRL's class, for comparisons, has none)
         **({"bounds_coeff": config.bounds_coeff, "bounds": config.bounds_limit}
            if issubclass(loss_class, SyncFreeClipPPOLoss) else {}),

@@ -1,4 +1,4 @@
-"""``PPOConfig``: every PPO hyper-parameter, with HORA's values as defaults (DESIGN.md)."""
+"""``PPOConfig``: every PPO hyper-parameter, with HORA's values as defaults."""
 
 from __future__ import annotations
 

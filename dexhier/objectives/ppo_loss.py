@@ -2,8 +2,7 @@
 
 A host read of a device tensor (``if t``, ``.all()``, ``torch.as_tensor(x, device=cuda)``)
 makes the host wait for every queued kernel, and it cannot happen inside a CUDA graph at all.
-TorchRL 0.14's loss does three kinds per call, measured on an H200 with
-``benchmarks/sync_audit.py`` (planner stage: 4 per minibatch step):
+TorchRL 0.14's loss does three kinds per call (``benchmarks/sync_audit.py`` counts them):
 
 * the value-clip threshold is a device buffer, tested with ``if`` twice;
 * each analytic entropy of a composite action is tested for finiteness with ``.all()``, to fall

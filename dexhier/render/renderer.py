@@ -38,9 +38,8 @@ class DepthRendererConfig:
         max_depth: the far clip (metres): surfaces farther away are not drawn (depth 0, like
             the background). It must fit the int32 z-buffer: ``max_depth / quantum < 2**31``.
         fast_math: compile the per-pixel kernels (splat, resolve) with CUDA fast math:
-            approximate division and square root. ``None`` (default): on for CUDA, where it
-            gave +15 % images/s at the same IoU and median error (H100, 16,384 worlds, 64x64:
-            8.15M against 7.07M images/s), and off on the CPU. ``True`` is CUDA only (the CPU
+            approximate division and square root, faster at the same IoU and median error.
+            ``None`` (default): on for CUDA, off on the CPU. ``True`` is CUDA only (the CPU
             compiler has no such mode, so it is refused there rather than silently ignored);
             ``False`` keeps the precise kernels everywhere.
     """

@@ -9,9 +9,10 @@ points over :func:`run_stage`; each stage's defaults are its config dataclass's
 
 Example:
     >>> from dexhier.stages import STAGES
+    >>> from dexhier.stages.config import defaults_tree
     >>> sorted(STAGES)
     ['distill_skill', 'train_baseline', 'train_estimator', 'train_planner', 'train_skill_teacher']
-    >>> STAGES["train_planner"].config().ppo.lr
+    >>> defaults_tree(STAGES["train_planner"].config)["ppo"]["lr"]  # PPOConfig's
     0.005
 """
 

@@ -15,27 +15,23 @@ of the tree (``open``: their defaults stay in their dataclass; they are given wi
 ``+``, as in ``+env.depth_noise.gaussian_std=0.005``).
 
 Example:
-    >>> from dataclasses import dataclass
-    >>> from dexhier.envs import RandomizationConfig
-    >>> @dataclass(frozen=True, kw_only=True)
-    ... class Demo:
-    ...     seed: int = 0
-    ...     randomization: RandomizationConfig = section(RandomizationConfig, set_by={"enabled": "always on"})
-    >>> tree = defaults_tree(Demo)
-    >>> tree["seed"], tree["randomization"]["mass"], "enabled" in tree["randomization"]
-    (0, [0.01, 0.25], False)
-    >>> from_hydra(Demo, {"randomization": {"push_prob": 0.5}}).randomization.push_prob
-    0.5
-    >>> from_hydra(Demo, {"randomization": {"enabled": False}})
+    >>> from dexhier.stages.teacher import TeacherStageConfig
+    >>> tree = defaults_tree(TeacherStageConfig)
+    >>> tree["ppo"]["lr"], tree["total_frames"], "seed" in tree["env"], "depth_noise" in tree["env"]
+    (0.005, '???', False, False)
+    >>> given = {**tree, "total_frames": 96, "checkpoint_every": 2}
+    >>> cfg = from_hydra(TeacherStageConfig, {**given, "ppo": {"lr": 1e-3}})
+    >>> cfg.ppo.lr, cfg.ppo.epochs  # the rest of the section: PPOConfig's defaults
+    (0.001, 5)
+    >>> from_hydra(TeacherStageConfig, {**given, "env": {"seed": 3}})
     Traceback (most recent call last):
     ...
-    ValueError: randomization.enabled is set by the stage (always on); drop it
+    ValueError: env.seed is set by the stage (the top-level seed=); drop it
 """
 
 from __future__ import annotations
 
 import dataclasses
-import typing
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -99,13 +95,13 @@ def _tree(value: Any, dropped: Sequence[str] = ()) -> Any:
 
 def set_by_keys(cls: type, prefix: str = "") -> Iterator[tuple[str, str]]:
     """``(dotted key, reason)`` of every key the stage config ``cls`` sets itself (see :func:`section`)."""
-    hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         for key, reason in f.metadata.get("set_by", {}).items():
             yield f"{prefix}{f.name}.{key}", reason
-        target = hints[f.name]
-        if isinstance(target, type) and dataclasses.is_dataclass(target):
-            yield from set_by_keys(target, f"{prefix}{f.name}.")
+        if f.default_factory is not dataclasses.MISSING:  # a section: its own sections may set keys
+            default = f.default_factory()
+            if dataclasses.is_dataclass(default):
+                yield from set_by_keys(type(default), f"{prefix}{f.name}.")
 
 
 # -- from hydra ------------------------------------------------------------------------------------

@@ -30,7 +30,11 @@ import torch
 from dexhier.config import dataclass_from
 from dexhier.envs import ReorientConfig
 from dexhier.modules import EstimateFedActor, EstimatorConfig, PlannerConfig, StateEstimator
-from dexhier.objectives.estimator_loss import EstimateDivergenceReset, EstimatorLearner, EstimatorTrainConfig
+from dexhier.objectives.estimator_loss import (
+    EstimateDivergenceReset,
+    EstimatorLearner,
+    EstimatorTrainConfig,
+)
 from dexhier.stages.baseline import baseline_env, load_baseline
 from dexhier.stages.config import TrainStageConfig, env_section, section
 from dexhier.stages.hierarchy import PLANNER_LATENT, hierarchy_env, make_hierarchy

@@ -36,8 +36,7 @@ _UMASK = _read_umask()
 def git_revision(cwd: str | Path | None = None) -> str:
     """Short revision of the repository at ``cwd`` (default: this package's), or "unknown".
 
-    ``DEXHIER_GIT_REV`` overrides it, for copies of the tree that travel without ``.git``
-    (the GPU machine).
+    ``DEXHIER_GIT_REV`` overrides it, for copies of the tree that travel without ``.git``.
     """
     if os.environ.get("DEXHIER_GIT_REV"):
         return os.environ["DEXHIER_GIT_REV"]

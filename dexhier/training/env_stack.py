@@ -93,8 +93,8 @@ class MaskedResetCatFrames(CatFrames):
 
     TorchRL's transform refills the reset rows through boolean-mask indexing (``_reset.all()``,
     ``buffer[_reset]``, ...): six host syncs per key per env step, since at 16,384 worlds some
-    episode ends at nearly every step (``benchmarks/sync_audit.py``: 24 of the planner stack's
-    49 syncs per collection step, H200). Stepping is TorchRL's. Arguments as ``CatFrames``;
+    episode ends at nearly every step (``benchmarks/sync_audit.py`` counts them). Stepping is
+    TorchRL's. Arguments as ``CatFrames``;
     each ``in_key`` [B, 1, D] gives its ``out_key`` window [B, N, D] (``dim=-2``).
 
     Example:

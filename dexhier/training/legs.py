@@ -1,8 +1,8 @@
 """Training in legs: one command trains a stage of record a little further, from where it stands.
 
-A GPU lease is short, so each stage of record (``checkpoints/<stage>/`` in the repository) trains
-in *legs* of a few minutes. A leg resumes the stage's run from the newest of the committed record
-and a work folder (where an earlier leg of the same lease may have left a newer checkpoint),
+Where GPU time comes in short sessions, each stage of record (``checkpoints/<stage>/`` in the
+repository) trains in *legs* of a few minutes. A leg resumes the stage's run from the newest of
+the committed record and a work folder (where an earlier leg may have left a newer checkpoint),
 trains for a wall-clock budget with the stage's ``full`` preset, and writes the record files:
 
 - ``latest.pt``: the resumable checkpoint (what later stages and users load by name);
@@ -16,7 +16,7 @@ Usage (from the repository root)::
 
     python -m dexhier.training.legs skill_teacher --minutes 8
     python -m dexhier.training.legs skill_teacher --minutes 8 --work /root/runs/skill_teacher \\
-        --export "$OUT/skill_teacher"          # on a leased GPU machine: work outside the tree
+        --export "$OUT/skill_teacher"          # work outside the tree, copy the record files out
 
 Extra hydra overrides after ``--`` go to the stage script; they must be the same on every leg
 (a resumed run refuses changed hyperparameters).

@@ -1,0 +1,55 @@
+"""Training in legs: a leg resumes the record, trains, and writes the record files; names resolve."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from dexhier.training.checkpoint import checkpoint_file, load_checkpoint, save_checkpoint
+from dexhier.training.legs import main as leg_main
+from dexhier.training.legs import plateaued
+
+
+@pytest.fixture
+def records(tmp_path, monkeypatch):
+    root = tmp_path / "records"
+    monkeypatch.setenv("DEXHIER_CHECKPOINTS", str(root))
+    return root
+
+
+def test_two_legs_continue_one_run_and_leave_the_record_files(records, tmp_path):
+    leg_main(["skill_teacher", "--minutes", "1", "--preset", "smoke", "--work", str(tmp_path / "lease1")])
+    record = records / "skill_teacher"
+    assert {"latest.pt", "curve.csv", "curve.png", "config.yaml", "summary.json"} <= {p.name for p in record.iterdir()}
+    # a second session starts from the record (its work folder is new) and trains on
+    leg_main(["skill_teacher", "--minutes", "1", "--preset", "smoke", "--work", str(tmp_path / "lease2"),
+              "--export", str(tmp_path / "out"), "--", "total_frames=192"])
+    summary = json.loads((record / "summary.json").read_text())
+    assert [(leg["frames_start"], leg["frames_end"]) for leg in summary["legs"]] == [(0, 96), (96, 192)]
+    assert summary["frames"] == 192 and summary["card"] == "cpu"
+    assert "episode_length" in summary["last (mean of 10 logged rows)"]
+    assert summary["stop_early"]["plateaued"] is None  # far shorter than the 2e8-frame window
+    assert load_checkpoint("teacher")["frames"] == 192  # the record loads by name
+    assert json.loads((tmp_path / "out" / "summary.json").read_text()) == summary
+
+
+def test_a_record_name_resolves_to_its_folder_and_a_missing_one_says_where_it_looked(records):
+    with pytest.raises(FileNotFoundError, match="checkpoint of record 'student'"):
+        checkpoint_file("student")
+    save_checkpoint({"iteration": 1, "config": {}, "git": "x"}, records / "skill_student", iteration=1,
+                    keep_every=False)
+    assert checkpoint_file("student") == records / "skill_student" / "latest.pt"
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint("not_a_record")
+
+
+def test_plateau_compares_the_last_window_with_the_best_before_it():
+    def curve(values):
+        return [{"frames": 10 * i, "a": v} for i, v in enumerate(values)]
+
+    rising = curve([float(i) for i in range(40)])
+    assert plateaued(rising, ("a",), 100)["plateaued"] is False
+    flat = curve([1.0] * 20 + [0.5] * 20)
+    assert plateaued(flat, ("a",), 100)["plateaued"] is True
+    assert plateaued(curve([1.0] * 5), ("a",), 100)["plateaued"] is None
