@@ -3,7 +3,7 @@ mujoco.Renderer), on the real Allegro hand + object scene.
 
 The benchmark lives in ``dexhier.benchmarks.depth_throughput``; run this from the repository root:
 
-    python benchmarks/depth_throughput.py --device cuda --out benchmarks/results
+    python benchmarks/depth_throughput.py --device cuda
     python benchmarks/depth_throughput.py --device cpu --quick --out /tmp/depthbench   # sanity run
 """
 

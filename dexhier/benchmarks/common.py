@@ -17,7 +17,12 @@ from dexhier.training.checkpoint import git_revision
 REPO = Path(__file__).resolve().parents[2]
 """The repository this package sits in (a clone installed with ``pip install -e .``)."""
 RESULTS = REPO / "benchmarks" / "results"
-"""Where the benchmarks write their JSON by default (``--out``)."""
+"""The results folder: one subfolder per benchmark (see :func:`results_dir`)."""
+
+
+def results_dir(folder: str) -> Path:
+    """Where a benchmark writes its JSON by default (``--out``): its folder under ``RESULTS``."""
+    return RESULTS / folder
 
 
 def device_name(device: str) -> str:

@@ -2,7 +2,7 @@
 on the real Allegro hand + object scene.
 
 Usage:
-    python benchmarks/depth_throughput.py --device cuda --out benchmarks/results
+    python benchmarks/depth_throughput.py --device cuda
     python benchmarks/depth_throughput.py --device cpu --quick --out /tmp/depthbench   # sanity run
 
 Scene: ``dexhier.envs.scene.build_scene`` with the training objects (6 objects x 3 scales = 18
@@ -46,7 +46,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from dexhier.benchmarks.common import RESULTS, print_table, write_result
+from dexhier.benchmarks.common import print_table, results_dir, write_result
 from dexhier.benchmarks.depth_baselines import bench_mjwarp, bench_mujoco_renderer, mjwarp_model
 from dexhier.benchmarks.depth_setup import (
     ACC_WORLDS,
@@ -100,7 +100,7 @@ def _progress(row: dict) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--device", default="cuda")
-    p.add_argument("--out", default=str(RESULTS))
+    p.add_argument("--out", default=str(results_dir("depth_throughput")))
     p.add_argument("--quick", action="store_true", help="small sizes (CPU sanity run)")
     p.add_argument("--worlds", type=int, nargs="+", help="world counts (default 4096 16384; quick 64 256)")
     p.add_argument("--resolutions", type=int, nargs="+", help="square image sizes (default 64 128; quick 64)")

@@ -6,7 +6,7 @@ graph from the same grasp states with targets moving like the env's random actio
 reference, held still), the env's captured step alone, physics alone against the env's step
 from the very same states (``same_state_*``: the env's own cost without the workload
 difference between its held grasps and the raw worlds), and classic MuJoCo (``mujoco.rollout``
-on every CPU core) on the same model and states. Writes ``benchmarks/results/env_throughput-<card>-<date>.json``.
+on every CPU core) on the same model and states. Writes ``benchmarks/results/env_throughput/env_throughput-<card>-<date>.json``.
 
     python benchmarks/env_throughput.py --device cuda --worlds 1024 4096 16384
     python benchmarks/env_throughput.py --device cpu --worlds 8 --quick
@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from mujoco import rollout
 
-from dexhier.benchmarks.common import RESULTS, print_table, time_per_call, write_result
+from dexhier.benchmarks.common import print_table, results_dir, time_per_call, write_result
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 from dexhier.envs.allegro import HandConfig
 from dexhier.envs.sim import BATCHED_MODEL_FIELDS, BatchedSim
@@ -214,7 +214,7 @@ def main() -> None:
     p.add_argument("--tag", default="", help="suffix of the result file name")
     p.add_argument("--raw-episode", type=int, default=32,
                    help="raw physics: control steps before a world goes back to its grasp")
-    p.add_argument("--out", default=str(RESULTS))
+    p.add_argument("--out", default=str(results_dir("env_throughput")))
     args = p.parse_args()
     warmup, iters = (1, 2) if args.quick else (10, 50)
     if args.worlds is None:

@@ -5,7 +5,7 @@ control steps/s (TorchRL ``step_and_maybe_reset``), raw physics from the env's g
 moving targets (as ``env_throughput.py``), the contacts per world, and the share of a sample
 of the shipped grasps that still holds its object for 2 s with held targets. A switch that
 buys speed by dropping grasps shows it in the same row. Writes
-``benchmarks/results/physics_variants-<card>-<date>.json``.
+``benchmarks/results/physics_variants/physics_variants-<card>-<date>.json``.
 
     python benchmarks/physics_variants.py --device cuda --worlds 16384
     python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from dexhier.benchmarks.common import RESULTS, print_table, write_result
+from dexhier.benchmarks.common import print_table, results_dir, write_result
 from dexhier.benchmarks.env_throughput import bench_env, bench_raw
 from dexhier.envs import InHandConfig, RotationConfig, RotationEnv, SceneConfig
 from dexhier.envs.allegro import HandConfig
@@ -78,7 +78,7 @@ def main() -> None:
                    help="grasp cache of the hold check (default: the shipped one)")
     p.add_argument("--quick", action="store_true", help="few iterations (sanity run)")
     p.add_argument("--tag", default="")
-    p.add_argument("--out", default=str(RESULTS))
+    p.add_argument("--out", default=str(results_dir("physics_variants")))
     args = p.parse_args()
     cuda = args.device.startswith("cuda")
     warmup, iters = (1, 2) if args.quick else (10, 50)

@@ -4,7 +4,7 @@ Profiles ``steps`` calls of TorchRL's ``step_and_maybe_reset`` (random actions, 
 resets) after a warm-up, and writes the top operators by device and by host time plus a
 Chrome trace. Companion of ``env_throughput.py`` for the "say where the time goes" part.
 
-    python benchmarks/profile_env.py --device cuda --worlds 16384 --out benchmarks/results
+    python benchmarks/profile_env.py --device cuda --worlds 16384
     python benchmarks/profile_env.py --device cuda --worlds 16384 --depth   # + the renderer's kernels
     python benchmarks/profile_env.py --device cpu --worlds 8 --steps 3     # sanity run
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
-from dexhier.benchmarks.common import RESULTS, card_slug, write_profile
+from dexhier.benchmarks.common import card_slug, results_dir, write_profile
 from dexhier.envs import RotationConfig, RotationEnv, SceneConfig
 
 
@@ -51,7 +51,7 @@ def main() -> None:
     p.add_argument("--group-candidates", action=argparse.BooleanOptionalAction, default=None,
                    help="SceneConfig.group_candidates: narrow phase on type-sorted candidates "
                         "(default: the config's, on for CUDA)")
-    p.add_argument("--out", default=str(RESULTS))
+    p.add_argument("--out", default=str(results_dir("profile")))
     args = p.parse_args()
     scene = SceneConfig(group_candidates=args.group_candidates)
     env = RotationEnv(RotationConfig(num_worlds=args.worlds, device=args.device, depth=args.depth, scene=scene))

@@ -24,7 +24,7 @@ from dexhier.training import stage_collector
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_stage_args(p)
+    add_stage_args(p, results="profile")
     p.add_argument("--stage", default="teacher", choices=["teacher", "planner"])
     p.add_argument("--rows", type=int, default=25)
     args = parse_stage_args(p)

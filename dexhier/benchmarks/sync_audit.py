@@ -81,7 +81,7 @@ def rows_of(phase: str, counts: Counter, per: int) -> list[dict]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_stage_args(p)
+    add_stage_args(p, results="sync_audit")
     p.add_argument("--stage", default="planner", choices=["teacher", "planner"])
     p.add_argument("--steps", type=int, default=20, help="calls per timing row")
     p.add_argument("--frames", type=int, default=3, help="stack frames that name a call site")

@@ -9,7 +9,7 @@ issue's reference), and with uniform random actions (``env_moving_frames_per_s``
 move, as under a policy, so train time minus this is the policy's and the update's own cost).
 Train: the stage's ``train`` loop (Collector + learner update) for ``--iterations``. The
 planner row runs the full pipeline: student skill (depth when the env renders it), planner,
-PPO update. Writes ``benchmarks/results/train_throughput-<card>-<date>.json``.
+PPO update. Writes ``benchmarks/results/train_throughput/train_throughput-<card>-<date>.json``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import set_exploration_type
 
-from dexhier.benchmarks.common import REPO, RESULTS, print_table, time_per_call, write_result
+from dexhier.benchmarks.common import REPO, print_table, results_dir, time_per_call, write_result
 from dexhier.stages import STAGES as STAGE_SCRIPTS
 from dexhier.stages.runner import quiet_warp
 from dexhier.stages.skills import AUTOCAST_DTYPES
@@ -80,7 +80,7 @@ def policy_forward_s(parts, *, steps: int) -> float:
                              warmup=2, iters=steps)
 
 
-def add_stage_args(p: argparse.ArgumentParser) -> None:
+def add_stage_args(p: argparse.ArgumentParser, *, results: str = "train_throughput") -> None:
     """The options every stage benchmark shares: device, preset, sizes, depth, output folder."""
     p.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     p.add_argument("--preset", default=None, help="config preset (default: full on cuda, smoke on cpu)")
@@ -102,7 +102,7 @@ def add_stage_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
                    help="an extra hydra override of the stage config (repeatable), e.g. "
                         "env.scene.multiccd=false; recorded in the result row")
-    p.add_argument("--out", default=str(RESULTS))
+    p.add_argument("--out", default=str(results_dir(results)))
 
 
 def parse_stage_args(p: argparse.ArgumentParser) -> argparse.Namespace:
