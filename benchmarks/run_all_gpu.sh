@@ -8,7 +8,8 @@
 # candidate grouping; the planner in float32; the teacher; the planner's sync audit; depth at
 # 16,384 x 64) and `levers` (the planner as configured and on the cheapest contacts, their hold
 # rates, the planner in float32). `campaign` and `leg` train the teacher of record in legs
-# (dexhier.training.legs), the first after the round objects' physics check.
+# (dexhier.training.legs), the first after the round objects' physics check; keep LEG_MINUTES two
+# minutes under STEP_TIMEOUT (start-up and the final checkpoint come on top of the budget).
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
 # the groups. DEXHIER_GIT_REV=<rev> names the revision where the tree has no .git.
