@@ -64,7 +64,9 @@ class InHandConfig:
             fault and is reset, like a NaN; no in-hand motion, push or fall out of the hand
             comes near it (an object falling off the palm leaves the episode at ~1 m/s). None
             turns the check off.
-        nconmax / njmax: MuJoCo Warp contact and constraint capacity per world.
+        nconmax / njmax: MuJoCo Warp contact and constraint capacity per world; None: the
+            scene's default (``dexhier.envs.sim.default_capacity``: more for a convex
+            decomposition).
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
         seed: seed of the env's generator (grasps, randomization, noise, tasks).
         depth: render segmented object depth every step (adds the ``depth`` key).
@@ -88,8 +90,8 @@ class InHandConfig:
     drop_depth: float | None = None
     drop_radius: float | None = None
     max_object_speed: float | None = 5.0
-    nconmax: int = 40
-    njmax: int = 192
+    nconmax: int | None = None
+    njmax: int | None = None
     use_graph: bool | None = None
     seed: int = 0
     depth: bool = False

@@ -169,7 +169,7 @@ def user_object_grasps(scene_cfg: SceneConfig, spec: ObjectSpec, *, device: str,
         cache = GraspCache.load(path)
         if cache.settings.get("user_object") != key:
             raise ValueError(
-                f"grasp cache {path} was made for another mesh, size, scales or scene seed of {spec.name!r} "
+                f"grasp cache {path} was made for another mesh, size, scales, collision or scene seed of {spec.name!r} "
                 f"({cache.settings.get('user_object')} vs {key}); delete it to generate grasps again, or set "
                 "ObjectSpec.grasp_cache to another file"
             )
@@ -185,9 +185,13 @@ def _user_object_key(spec: ObjectSpec, cfg: SceneConfig) -> dict:
     """What a user object's grasps depend on, as stored in its cache."""
     asset = spec.asset(max_hull_vertices=cfg.hull_vertices)
     mesh_crc = zlib.crc32(np.ascontiguousarray(asset.mesh.vertices, np.float64).tobytes())
-    return {"name": spec.name, "mesh_crc": int(mesh_crc), "nominal_size": spec.nominal_size,
-            "scales": list(spec.scales), "soft": spec.soft, "scene_seed": cfg.seed, "scale_jitter": cfg.scale_jitter,
-            "hull_vertices": cfg.hull_vertices}
+    key = {"name": spec.name, "mesh_crc": int(mesh_crc), "nominal_size": spec.nominal_size,
+           "scales": list(spec.scales), "soft": spec.soft, "scene_seed": cfg.seed, "scale_jitter": cfg.scale_jitter,
+           "hull_vertices": cfg.hull_vertices}
+    if spec.collision != "hull":  # a hull's key stays as it was before decompositions existed
+        key["collision"] = spec.collision
+        key["decomposition"] = dataclasses.asdict(spec.decomposition)
+    return key
 
 
 def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: int, drop_height: float,

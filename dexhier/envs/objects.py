@@ -37,6 +37,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from dexhier.config import dataclass_from
+from dexhier.envs.decomposition import DecompositionConfig, cached_decomposition
+
 MAX_HULL_VERTICES = 64
 PRIMITIVE_KINDS = ("cylinder", "sphere")  # MuJoCo primitives an object can be exactly
 DEFAULT_SOLREF = (0.02, 1.0)
@@ -58,6 +61,9 @@ class ObjectAsset:
             cylinder about the mesh's z axis or a sphere, both centred at its origin), or None.
         primitive_size: that primitive's MuJoCo ``geom_size`` at scale 1 (cylinder: radius,
             half-height; sphere: radius), the circle or sphere the mesh's vertices lie on.
+        parts: vertices (``[<=64, 3]`` each, metres) of the convex parts of a convex
+            decomposition, when the object collides as those (``ObjectSpec.collision``);
+            empty: it collides as its hull (or primitive).
     """
 
     name: str
@@ -68,6 +74,7 @@ class ObjectAsset:
     soft: bool = False
     primitive: str | None = None
     primitive_size: tuple[float, float, float] | None = None
+    parts: tuple[np.ndarray, ...] = ()
 
     @property
     def solref(self) -> tuple[float, float]:
@@ -80,6 +87,12 @@ class ObjectAsset:
         mesh = self.mesh.copy()
         mesh.apply_scale(scale)
         return mesh, self.hull_vertices * scale
+
+    def scaled_parts(self, scale: float) -> tuple[np.ndarray, ...]:
+        """The convex parts' vertices at ``scale`` × nominal size (empty without a decomposition)."""
+        if not scale > 0:
+            raise ValueError(f"scale must be > 0, got {scale}")
+        return tuple(p * scale for p in self.parts)
 
     def scaled_primitive_size(self, scale: float) -> tuple[float, float, float]:
         """The primitive's MuJoCo ``geom_size`` at ``scale`` × nominal size."""
@@ -260,6 +273,7 @@ def make_object(name: str, *, max_hull_vertices: int = MAX_HULL_VERTICES) -> Obj
 
 MIN_USER_SIZE, MAX_USER_SIZE = 0.02, 0.12  # m: the largest extents the Allegro hand can hold
 USER_SCALES = (0.9, 1.0, 1.1)
+COLLISION_MODES = ("hull", "decompose")  # how a user object collides (ObjectSpec.collision)
 
 
 @dataclass(frozen=True)
@@ -269,8 +283,11 @@ class ObjectSpec:
     It goes in ``SceneConfig.user_objects`` beside the built-in names; from the command line
     as a mapping, e.g. ``+env.scene.user_objects=[{name: mug, mesh: /data/mug.obj,
     nominal_size: 0.07}]``. It collides as its convex hull (at most ``MAX_HULL_VERTICES``
-    vertices, as the built-ins) and renders as its true surface. Without a grasp cache for it,
-    the env generates one and stores it at ``grasp_cache`` (see :meth:`grasp_cache_path`).
+    vertices, as the built-ins) or, with ``collision="decompose"``, as the convex parts of a
+    CoACD decomposition (``dexhier.envs.decomposition``; each part one mesh geom of the object
+    body, at most ``MAX_HULL_VERTICES`` vertices each), so that a torus's hole or a mug's inside
+    stays open. Either way it renders as its true surface. Without a grasp cache for it, the
+    env generates one and stores it at ``grasp_cache`` (see :meth:`grasp_cache_path`).
 
     Args:
         name: its name, also the prefix of its variants' grasp-cache keys; must differ from
@@ -285,6 +302,13 @@ class ObjectSpec:
             (``<mesh stem>.<name>.grasps.npz``); required for an in-memory mesh.
         grasps_per_variant: grasps generated per variant when there is no cache.
         grasp_worlds: parallel worlds of that generation.
+        collision: ``"hull"`` (one convex hull, the default; right for convex or nearly convex
+            shapes) or ``"decompose"`` (several convex parts; needs ``dexhier[decompose]``).
+        decomposition: CoACD's settings for ``collision="decompose"`` (threshold, most parts,
+            seed); from the command line a mapping, e.g. ``{max_parts: 8}``.
+        decomposition_cache: where the parts are kept (an ``.npz`` path; decomposing takes
+            seconds); None: beside the mesh file (``<mesh stem>.<name>.parts.npz``) or, for an
+            in-memory mesh, beside ``grasp_cache``. See :meth:`decomposition_cache_path`.
     """
 
     name: str
@@ -295,6 +319,9 @@ class ObjectSpec:
     grasp_cache: str | None = None
     grasps_per_variant: int = 100
     grasp_worlds: int = 256
+    collision: str = "hull"
+    decomposition: DecompositionConfig = field(default_factory=DecompositionConfig)
+    decomposition_cache: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.isidentifier():
@@ -321,6 +348,12 @@ class ObjectSpec:
                              "pass grasp_cache='/path/name.grasps.npz'")
         if self.grasps_per_variant < 1 or self.grasp_worlds < 1:
             raise ValueError(f"object {self.name!r}: grasps_per_variant and grasp_worlds must be >= 1")
+        if self.collision not in COLLISION_MODES:
+            raise ValueError(f"object {self.name!r}: collision must be one of {COLLISION_MODES}, "
+                             f"got {self.collision!r}")
+        if not isinstance(self.decomposition, DecompositionConfig):
+            raise TypeError(f"object {self.name!r}: decomposition must be a DecompositionConfig (or, from a "
+                            f"mapping, its fields), got {type(self.decomposition).__name__}")
 
     @classmethod
     def from_mapping(cls, options: dict) -> ObjectSpec:
@@ -331,8 +364,7 @@ class ObjectSpec:
             raise ValueError(f"ObjectSpec has no option(s) {unknown}; valid options: {sorted(names)}")
         if "name" not in options or "mesh" not in options:
             raise ValueError(f"a user object needs at least name and mesh, got {sorted(options)}")
-        values = {k: tuple(v) if isinstance(v, list) else v for k, v in options.items()}
-        return cls(**values)
+        return dataclass_from(cls, options)
 
     def grasp_cache_path(self) -> Path:
         """Where this object's grasps are kept (``grasp_cache`` or beside the mesh file)."""
@@ -340,6 +372,17 @@ class ObjectSpec:
             return Path(self.grasp_cache)
         mesh = Path(self.mesh)
         return mesh.with_name(f"{mesh.stem}.{self.name}.grasps.npz")
+
+    def decomposition_cache_path(self) -> Path:
+        """Where this object's convex parts are kept (``decomposition_cache``, beside the mesh
+        file, or beside ``grasp_cache`` for an in-memory mesh)."""
+        if self.decomposition_cache is not None:
+            return Path(self.decomposition_cache)
+        if isinstance(self.mesh, trimesh.Trimesh):
+            grasps = Path(self.grasp_cache)
+            return grasps.with_name(f"{grasps.name.removesuffix('.npz').removesuffix('.grasps')}.parts.npz")
+        mesh = Path(self.mesh)
+        return mesh.with_name(f"{mesh.stem}.{self.name}.parts.npz")
 
     def load_mesh(self) -> trimesh.Trimesh:
         """The mesh as given (a copy), read from its file if a path."""
@@ -376,5 +419,9 @@ class ObjectSpec:
                              "no volume to grasp")
         if mesh.volume < 0:
             mesh.invert()  # inward-facing winding: the renderer needs outward normals
+        parts = ()
+        if self.collision == "decompose":
+            found = cached_decomposition(mesh, self.decomposition, self.decomposition_cache_path(), name=self.name)
+            parts = tuple(convex_hull_vertices(trimesh.convex.convex_hull(p), max_hull_vertices) for p in found)
         return ObjectAsset(name=self.name, mesh=mesh, hull_vertices=convex_hull_vertices(mesh, max_hull_vertices),
-                           nominal_size=self.nominal_size, scales=self.scales, soft=self.soft)
+                           nominal_size=self.nominal_size, scales=self.scales, soft=self.soft, parts=parts)

@@ -4,14 +4,18 @@ MuJoCo Warp keeps one model topology for all worlds but reads ``geom_dataid`` an
 bounds, placement and body inertial fields per world. So the model has a single free object
 body, and each world's (object, scale) *variant* is chosen by writing that variant's rows of
 ``VARIANT_FIELDS`` into the batched model fields. A variant collides as one of
-``OBJECT_GEOM_KINDS``: its convex hull (one mesh asset per such variant) or, with
-``SceneConfig.round_primitives``, the cylinder or sphere it is. Geom types are the same in every
-world (MuJoCo Warp specialises its narrow phase per pair type when the model is put), so the
-object body carries one geom per kind among the loaded variants; in each world the geom of its
-variant's kind is live and the others sit ``PARK_OFFSET`` away in the object's frame, where the
-broad phase drops every pair with them (their bounds stay real, so no filter mistakes them for
-planes). The rows are read off one compiled model per variant in which only the live geom has
-mass, so MuJoCo itself computes each shape's inertia, bounds and frame (no re-derivation here).
+``OBJECT_GEOM_KINDS``: its convex hull (one mesh asset per such variant), the convex parts of a
+user object's decomposition (``ObjectSpec.collision="decompose"``: one mesh asset and one mesh
+geom per part) or, with ``SceneConfig.round_primitives``, the cylinder or sphere it is. Geom
+types are the same in every world (MuJoCo Warp specialises its narrow phase per pair type when
+the model is put), so the object body carries a fixed set of geoms: one per kind among the
+loaded variants, and as many mesh geoms as the most parts of any variant. In each world the
+geoms of its variant are live and the others sit ``PARK_OFFSET`` away in the object's frame,
+where the broad phase drops every pair with them (their bounds stay real, so no filter mistakes
+them for planes). The rows are read off one compiled model per variant in which only the live
+geoms are placed, so MuJoCo itself computes each shape's bounds and frame and the body's
+inertia (no re-derivation here): from the live hull or primitive, or, for a decomposition, from
+the true mesh (see :func:`true_inertial`).
 
 Example:
     >>> from dexhier.envs.scene import SceneConfig, build_scene
@@ -42,7 +46,9 @@ from dexhier.envs.objects import (
 
 OBJECT_BODY = "object"
 OBJECT_MASS = 0.1  # kg; domain randomization redraws it per world
-OBJECT_GEOM_KINDS = ("mesh", *PRIMITIVE_KINDS)  # the object's geoms, in this order, named object_<kind>
+# The object's geoms, in this order, named object_<kind> (and object_mesh_<k> for the k-th
+# part of a decomposition, k >= 1).
+OBJECT_GEOM_KINDS = ("mesh", *PRIMITIVE_KINDS)
 # Where a world's unused object geoms sit, in the object's frame (m): far out of the hand's
 # reach, even from an object that has been falling for seconds (a dropped grasp in the 2 s hold
 # check falls ~20 m).
@@ -162,7 +168,10 @@ class Variant:
         mesh_name: the variant's name (``<object>_s<k>``): its grasp-cache key and, when it
             collides as a mesh, its mesh asset's name.
         soft: whether contacts use the soft ``solref``.
-        kind: its collision geom's kind, one of ``OBJECT_GEOM_KINDS``.
+        kind: its collision geoms' kind, one of ``OBJECT_GEOM_KINDS``.
+        parts: how many geoms of that kind it collides with: the parts of a convex
+            decomposition (mesh assets ``<mesh_name>_p<k>``), else 1.
+        decomposed: it collides as a decomposition (its body inertia is the true mesh's).
     """
 
     object_name: str
@@ -170,6 +179,12 @@ class Variant:
     mesh_name: str
     soft: bool
     kind: str
+    parts: int = 1
+    decomposed: bool = False
+
+    def part_mesh_name(self, k: int) -> str:
+        """The mesh asset of its ``k``-th collision geom of kind mesh."""
+        return f"{self.mesh_name}_p{k}" if self.decomposed else self.mesh_name
 
 
 @dataclass
@@ -179,15 +194,21 @@ class Scene:
     Attributes:
         mjm: the compiled MuJoCo model, set to variant 0 (``use_variant``).
         variants: the variants, in id order.
-        assets: the object assets by name (render meshes, hulls, primitives).
+        assets: the object assets by name (render meshes, hulls, parts, primitives).
         variant_rows: field name -> that field's rows per variant: ``[num_variants,
-            len(object_geoms), ...]`` for the object geoms (the live geom's real row, the
+            len(object_geoms), ...]`` for the object geoms (the live geoms' real rows, the
             others parked), ``[num_variants, ...]`` for the object body.
-        object_geoms: geom ids of the object body, one per kind of ``object_kinds``.
-        object_kinds: the collision kinds among the variants, in ``OBJECT_GEOM_KINDS`` order.
-        variant_geoms: ``[num_variants]`` the geom id each variant collides with.
+        object_geoms: geom ids of the object body, in ``geom_slots`` order.
+        geom_slots: ``(kind, k)`` of each of ``object_geoms``: its kind and which part of a
+            variant of that kind it holds (0 for a hull or primitive).
+        object_kinds: the collision kinds among the variants, in ``OBJECT_GEOM_KINDS`` order;
+            each kind's first geom (part 0) is ``object_geoms[geom_slots.index((kind, 0))]``.
+        variant_live: ``[num_variants, len(object_geoms)]`` bool: the geoms each variant
+            collides with (the others are parked).
+        variant_geoms: ``[num_variants]`` each variant's first live geom (its only one unless
+            it is decomposed).
         object_geom: the first of ``object_geoms`` (the only one when every variant is a
-            mesh); for what all object geoms share, such as the nominal friction. Whatever
+            hull); for what all object geoms share, such as the nominal friction. Whatever
             depends on the variant (contacts, ray hits) must take ``object_geoms``.
         object_body / object_qpos / object_dof: indices in ``mjm``.
         hand_geoms: geom ids of the hand.
@@ -201,7 +222,9 @@ class Scene:
     assets: dict[str, ObjectAsset]
     variant_rows: dict[str, np.ndarray]
     object_geoms: np.ndarray
+    geom_slots: tuple[tuple[str, int], ...]
     object_kinds: tuple[str, ...]
+    variant_live: np.ndarray
     variant_geoms: np.ndarray
     object_body: int
     object_geom: int
@@ -222,8 +245,8 @@ class Scene:
         """Writes variant ``v`` into a classic model (``self.mjm`` by default) and returns it.
 
         For classic MuJoCo tools (``mj_step`` parity checks, ``mj_ray`` references): the rows
-        of every object geom (the live one placed, the others parked, as in MuJoCo Warp) and
-        of the body. It also widens the object body's bounding volume to the largest live
+        of every object geom (the live ones placed, the others parked, as in MuJoCo Warp) and
+        of the body. It also widens the object body's bounding volume to the farthest live
         geom of any variant, because ``mj_ray`` culls against it and it was sized for variant
         0 at compile time, and it clears the object's "same frame" shortcuts: the compiler set
         them for variant 0's frames, and classic MuJoCo would then ignore another variant's
@@ -238,25 +261,35 @@ class Scene:
         mjm.geom_sameframe[self.object_geoms] = 0
         mjm.body_sameframe[self.object_body] = 0
         adr = mjm.body_bvhadr[self.object_body]
-        rows, live = self.variant_rows, self._live_columns()
-        every = np.arange(self.num_variants)
-        reach = float((np.linalg.norm(rows["geom_pos"][every, live], axis=1)
-                       + np.linalg.norm(rows["body_ipos"], axis=1) + rows["geom_rbound"][every, live]).max())
+        rows = self.variant_rows
+        reach = (np.linalg.norm(rows["geom_pos"], axis=-1) + np.linalg.norm(rows["body_ipos"], axis=-1)[:, None]
+                 + rows["geom_rbound"])
+        reach = float(reach[self.variant_live].max())
         mjm.bvh_aabb[adr:adr + mjm.body_bvhnum[self.object_body]] = [0.0, 0.0, 0.0, reach, reach, reach]
         return mjm
 
-    def _live_columns(self) -> np.ndarray:
-        """``[num_variants]`` each variant's live geom as a column of the geom rows."""
-        return np.searchsorted(self.object_geoms, self.variant_geoms)
+
+def object_geom_name(kind: str, part: int = 0) -> str:
+    """The name of the object's geom of collision kind ``kind`` (``OBJECT_GEOM_KINDS``) that
+    holds part ``part`` of a variant of that kind."""
+    return f"{OBJECT_BODY}_{kind}" if part == 0 else f"{OBJECT_BODY}_{kind}_{part}"
 
 
-def object_geom_name(kind: str) -> str:
-    """The name of the object's geom of collision kind ``kind`` (``OBJECT_GEOM_KINDS``)."""
-    return f"{OBJECT_BODY}_{kind}"
+def true_inertial(mesh: trimesh.Trimesh, mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of mass ``[3]`` and MuJoCo ``fullinertia`` ``[6]`` (xx, yy, zz, xy, xz, yz, about
+    the centre of mass, in the mesh's frame) of the closed ``mesh`` filled uniformly to ``mass``.
+
+    Used for a decomposed object: its parts are the convex hulls of pieces of the surface, so
+    they overlap where a piece is not convex and fill small concavities; summing them would
+    count that volume twice or wrongly. The closed true mesh has the exact volume integrals.
+    """
+    tensor = np.asarray(mesh.moment_inertia, np.float64) * (mass / float(mesh.volume))  # density 1 -> mass
+    full = np.array([tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]])
+    return np.asarray(mesh.center_mass, np.float64), full
 
 
 def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]],
-               kinds: tuple[str, ...]) -> mujoco.MjSpec:
+               slots: tuple[tuple[str, int], ...]) -> mujoco.MjSpec:
     spec = mujoco.MjSpec()
     spec.option.timestep = cfg.timestep
     spec.option.iterations = cfg.iterations
@@ -284,8 +317,8 @@ def _make_spec(cfg: SceneConfig, meshes: dict[str, tuple[np.ndarray, np.ndarray]
     base = np.asarray(cfg.hand.base_pos)
     obj = spec.worldbody.add_body(name=OBJECT_BODY, pos=(base + [0.05, 0.0, 0.09]).tolist())
     obj.add_freejoint(name="object_free")
-    for kind in kinds:  # shapes and masses are set per variant (_set_variant)
-        geom = obj.add_geom(name=object_geom_name(kind), type=_GEOM_TYPES[kind], condim=3,
+    for kind, part in slots:  # shapes and masses are set per variant (_set_variant)
+        geom = obj.add_geom(name=object_geom_name(kind, part), type=_GEOM_TYPES[kind], condim=3,
                             rgba=[0.8, 0.3, 0.2, 1.0])
         if kind == "mesh":
             geom.meshname = next(iter(meshes))
@@ -299,18 +332,40 @@ _GEOM_TYPES = {"mesh": mujoco.mjtGeom.mjGEOM_MESH, "cylinder": mujoco.mjtGeom.mj
                "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
 
 
-def _set_variant(spec: mujoco.MjSpec, v: Variant, asset: ObjectAsset, kinds: tuple[str, ...]) -> None:
-    """Gives the variant's kind of geom its shape, contact softness and the object's mass; the
-    other object geoms get no mass, so the compiled body inertia is the live shape's alone."""
-    for kind in kinds:
-        geom = spec.geom(object_geom_name(kind))
-        geom.mass = OBJECT_MASS if kind == v.kind else 0.0
-    live = spec.geom(object_geom_name(v.kind))
-    live.solref = list(asset.solref)
-    if v.kind == "mesh":
-        live.meshname = v.mesh_name
-    else:
-        live.size = list(asset.scaled_primitive_size(v.scale))
+def _is_live(v: Variant, slot: tuple[str, int]) -> bool:
+    return slot[0] == v.kind and slot[1] < v.parts
+
+
+def _set_variant(spec: mujoco.MjSpec, v: Variant, asset: ObjectAsset, slots: tuple[tuple[str, int], ...]) -> None:
+    """Gives the variant's geoms their shapes and contact softness, and the live hull or
+    primitive the object's mass; the other object geoms (and a decomposition's parts, whose
+    body inertia :func:`_compile_variant` sets) get no mass, so the compiled body inertia is
+    the live shape's alone."""
+    for slot in slots:
+        geom = spec.geom(object_geom_name(*slot))
+        geom.mass = OBJECT_MASS if _is_live(v, slot) and not v.decomposed else 0.0
+    for part in range(v.parts):
+        live = spec.geom(object_geom_name(v.kind, part))
+        live.solref = list(asset.solref)
+        if v.kind == "mesh":
+            live.meshname = v.part_mesh_name(part)
+        else:
+            live.size = list(asset.scaled_primitive_size(v.scale))
+
+
+def _compile_variant(spec: mujoco.MjSpec, v: Variant, asset: ObjectAsset) -> mujoco.MjModel:
+    """The model with variant ``v`` set (``_set_variant``). A decomposed variant's body gets
+    the true mesh's mass distribution as an explicit inertial, on a copy of the spec (MuJoCo
+    keeps an explicit inertial once set, and the other variants take theirs from the geoms);
+    MuJoCo diagonalises it into the body's inertia and frame."""
+    if not v.decomposed:
+        return spec.compile()
+    spec = spec.copy()
+    body = spec.body(OBJECT_BODY)
+    com, full = true_inertial(asset.scaled(v.scale)[0], OBJECT_MASS)
+    body.explicitinertial = True
+    body.mass, body.ipos, body.fullinertia = OBJECT_MASS, com.tolist(), full.tolist()
+    return spec.compile()
 
 
 def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]:
@@ -321,10 +376,19 @@ def _variants(cfg: SceneConfig, assets: dict[str, ObjectAsset]) -> list[Variant]
         rng = np.random.default_rng([cfg.seed, zlib.crc32(name.encode())])
         asset = assets[name]
         kind = asset.primitive if cfg.round_primitives and asset.primitive is not None else "mesh"
+        if asset.parts:
+            kind = "mesh"
         for i, s in enumerate(asset.scales):
             jitter = rng.uniform(-cfg.scale_jitter, cfg.scale_jitter) if cfg.scale_jitter else 0.0
-            out.append(Variant(name, float(s + jitter), f"{name}_s{i}", asset.soft, kind))
+            out.append(Variant(name, float(s + jitter), f"{name}_s{i}", asset.soft, kind,
+                               parts=max(len(asset.parts), 1), decomposed=bool(asset.parts)))
     return out
+
+
+def _slots(variants: list[Variant]) -> tuple[tuple[str, int], ...]:
+    """The object's geoms: per kind among the variants, as many as its variants' most parts."""
+    return tuple((kind, part) for kind in OBJECT_GEOM_KINDS
+                 for part in range(max((v.parts for v in variants if v.kind == kind), default=0)))
 
 
 def build_scene(cfg: SceneConfig | None = None) -> Scene:
@@ -333,40 +397,48 @@ def build_scene(cfg: SceneConfig | None = None) -> Scene:
     assets = {name: make_object(name, max_hull_vertices=cfg.hull_vertices) for name in cfg.objects}
     assets.update({o.name: o.asset(max_hull_vertices=cfg.hull_vertices) for o in cfg.user_objects})
     variants = _variants(cfg, assets)
-    kinds = tuple(k for k in OBJECT_GEOM_KINDS if any(v.kind == k for v in variants))
+    slots = _slots(variants)
+    kinds = tuple(dict.fromkeys(kind for kind, _ in slots))
     meshes = {}
     for v in variants:
         if v.kind == "mesh":
-            _, hull = assets[v.object_name].scaled(v.scale)
-            h = trimesh.convex.convex_hull(hull)
-            meshes[v.mesh_name] = (np.asarray(h.vertices), np.asarray(h.faces))
-    spec = _make_spec(cfg, meshes, kinds)
-    firsts = {kind: next(k for k, v in enumerate(variants) if v.kind == kind) for kind in kinds}
-    for first in firsts.values():  # every object geom gets a valid shape before the first compile
-        _set_variant(spec, variants[first], assets[variants[first].object_name], kinds)
-    live: list[dict[str, np.ndarray]] = []  # per variant: field -> row of its live geom / the body
+            asset = assets[v.object_name]
+            hulls = asset.scaled_parts(v.scale) if v.decomposed else (asset.scaled(v.scale)[1],)
+            for part, verts in enumerate(hulls):
+                h = trimesh.convex.convex_hull(verts)
+                meshes[v.part_mesh_name(part)] = (np.asarray(h.vertices), np.asarray(h.faces))
+    spec = _make_spec(cfg, meshes, slots)
+    firsts = {slot: next(k for k, v in enumerate(variants) if _is_live(v, slot)) for slot in slots}
+    for first in dict.fromkeys(firsts.values()):  # every object geom gets a valid shape before the first compile
+        _set_variant(spec, variants[first], assets[variants[first].object_name], slots)
+    live: list[dict[str, np.ndarray]] = []  # per variant: field -> rows of every object geom [slots, ...] / the body
     mjm = None
     for k, v in enumerate(variants):
-        _set_variant(spec, v, assets[v.object_name], kinds)
-        model = spec.compile()
+        _set_variant(spec, v, assets[v.object_name], slots)
+        model = _compile_variant(spec, v, assets[v.object_name])
         if k == 0:
             mjm = model
-        gid, bid = model.geom(object_geom_name(v.kind)).id, model.body(OBJECT_BODY).id
-        live.append({name: np.array(getattr(model, name)[gid if kind == "geom" else bid])
+        gids = [model.geom(object_geom_name(*slot)).id for slot in slots]
+        bid = model.body(OBJECT_BODY).id
+        live.append({name: np.array(getattr(model, name)[gids if kind == "geom" else bid])
                      for name, kind in VARIANT_FIELDS})
     assert mjm is not None
-    # A parked geom keeps the real rows of the first variant of its kind, moved out of reach.
-    parked = {kind: {**live[first], "geom_pos": np.asarray(PARK_OFFSET, dtype=np.float64)}
-              for kind, first in firsts.items()}
+    # A parked geom keeps the real rows of the first variant that uses it, moved out of reach.
+    parked = {slot: {name: live[first][name][j] for name, kind in VARIANT_FIELDS if kind == "geom"}
+              for j, (slot, first) in enumerate(firsts.items())}
+    for slot_rows in parked.values():
+        slot_rows["geom_pos"] = np.asarray(PARK_OFFSET, dtype=np.float64)
+    is_live = np.array([[_is_live(v, slot) for slot in slots] for v in variants], dtype=bool)
     rows = {}
     for name, field_kind in VARIANT_FIELDS:
         if field_kind == "body":
             rows[name] = np.stack([row[name] for row in live])
-        else:  # a row per object geom: the variant's own for its live geom, the parked one else
-            rows[name] = np.stack([[row[name] if kind == v.kind else parked[kind][name] for kind in kinds]
-                                   for row, v in zip(live, variants, strict=True)])
+        else:  # a row per object geom: the variant's own for its live geoms, the parked one else
+            rows[name] = np.stack([[row[name][j] if is_live[k, j] else parked[slot][name]
+                                    for j, slot in enumerate(slots)]
+                                   for k, row in enumerate(live)])
     obj_body = mjm.body(OBJECT_BODY).id
-    object_geoms = np.array([mjm.geom(object_geom_name(kind)).id for kind in kinds], dtype=np.int64)
+    object_geoms = np.array([mjm.geom(object_geom_name(*slot)).id for slot in slots], dtype=np.int64)
     hand_geoms = np.array([g for g in range(mjm.ngeom) if mjm.geom_bodyid[g] != obj_body], dtype=np.int64)
     scene = Scene(
         config=cfg,
@@ -375,8 +447,10 @@ def build_scene(cfg: SceneConfig | None = None) -> Scene:
         assets=assets,
         variant_rows=rows,
         object_geoms=object_geoms,
+        geom_slots=slots,
         object_kinds=kinds,
-        variant_geoms=object_geoms[[kinds.index(v.kind) for v in variants]],
+        variant_live=is_live,
+        variant_geoms=object_geoms[is_live.argmax(axis=1)],
         object_body=obj_body,
         object_geom=int(object_geoms[0]),
         object_qpos=int(mjm.jnt_qposadr[mjm.body_jntadr[obj_body]]),

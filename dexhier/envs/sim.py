@@ -35,6 +35,11 @@ FAULT_OVERFLOWS = int(mjw.OverflowType.ALL & ~(mjw.OverflowType.ITERATIONS | mjw
 DATA_VIEWS = ("qpos", "qvel", "qacc", "ctrl", "act", "qacc_warmstart", "qfrc_applied",
               "xfrc_applied", "actuator_force", "xpos", "xquat", "site_xpos", "geom_xpos",
               "geom_xmat", "time", "overflow", "nacon")
+# Contact and constraint-row capacity per world when SimConfig leaves them out. A convex
+# decomposition touches a finger with several parts at once (each part pair with its own
+# multi-point contact), and a drop onto the hand then needs about twice the rows of one hull.
+NCONMAX, NJMAX = 40, 192
+DECOMPOSED_NCONMAX, DECOMPOSED_NJMAX = 96, 384
 # Per-world model fields: the variant fields plus what domain randomization writes.
 BATCHED_MODEL_FIELDS = tuple(name for name, _ in VARIANT_FIELDS) + (
     "geom_friction", "body_subtreemass", "body_invweight0", "dof_invweight0",
@@ -51,17 +56,19 @@ class SimConfig:
         device: "cpu" or "cuda[:k]"; Warp and torch share it.
         substeps: physics steps per control step (120 Hz / 20 Hz = 6).
         nconmax: contacts per world, pooled over worlds (MuJoCo Warp's default of 48 total per
-            world is not the limit that bites; a hand grasp makes ~10-30).
+            world is not the limit that bites; a hand grasp makes ~10-30). None: ``NCONMAX``,
+            or ``DECOMPOSED_NCONMAX`` for a scene with a convex decomposition
+            (:func:`default_capacity`).
         njmax: constraint rows per world, a strict per-world cap (contacts x 4 for pyramidal
-            cones + joint limits + joint friction).
+            cones + joint limits + joint friction). None: ``NJMAX`` or ``DECOMPOSED_NJMAX``.
         use_graph: capture the control step as a CUDA graph (CUDA only; raises on CPU).
     """
 
     num_worlds: int = 16
     device: str = "cpu"
     substeps: int = 6
-    nconmax: int = 40
-    njmax: int = 192
+    nconmax: int | None = None
+    njmax: int | None = None
     use_graph: bool | None = None
 
     def __post_init__(self) -> None:
@@ -69,8 +76,8 @@ class SimConfig:
             raise ValueError(f"SimConfig.num_worlds must be >= 1, got {self.num_worlds}")
         if self.substeps < 1:
             raise ValueError(f"SimConfig.substeps must be >= 1, got {self.substeps}")
-        if self.nconmax < 1 or self.njmax < 1:
-            raise ValueError("SimConfig.nconmax and njmax must be >= 1")
+        if any(v is not None and v < 1 for v in (self.nconmax, self.njmax)):
+            raise ValueError("SimConfig.nconmax and njmax must be >= 1 (or None for the scene's default)")
         if not (self.device == "cpu" or self.device.startswith("cuda")):
             raise ValueError(f"SimConfig.device must be 'cpu' or 'cuda[:k]', got {self.device!r}")
         if self.use_graph and self.device == "cpu":
@@ -79,6 +86,14 @@ class SimConfig:
     @property
     def graph(self) -> bool:
         return self.device != "cpu" if self.use_graph is None else self.use_graph
+
+
+def default_capacity(scene: Scene) -> tuple[int, int]:
+    """``(nconmax, njmax)`` for ``scene``: more room when a variant collides as a convex
+    decomposition (see ``DECOMPOSED_NJMAX``)."""
+    if any(v.decomposed for v in scene.variants):
+        return DECOMPOSED_NCONMAX, DECOMPOSED_NJMAX
+    return NCONMAX, NJMAX
 
 
 class BatchedSim:
@@ -91,6 +106,8 @@ class BatchedSim:
             batch mixes every (object, scale) variant.
 
     Attributes:
+        nconmax / njmax: the contact and constraint-row capacity in use (the config's, or
+            :func:`default_capacity`).
         data: ``WarpViews`` over ``DATA_VIEWS`` (e.g. ``sim.data.qpos``: ``[num_worlds, 23]``).
         model: ``WarpViews`` over ``BATCHED_MODEL_FIELDS`` (``[num_worlds, ...]`` each).
         variant_ids: ``[num_worlds]`` long tensor.
@@ -112,9 +129,12 @@ class BatchedSim:
         mjm = scene.mjm
         mjd = mujoco.MjData(mjm)
         mujoco.mj_forward(mjm, mjd)
+        nconmax, njmax = default_capacity(scene)
+        self.nconmax = nconmax if config.nconmax is None else config.nconmax
+        self.njmax = njmax if config.njmax is None else config.njmax
         with wp.ScopedDevice(self.wp_device):
             self.m = mjw.put_model(mjm, batch_sizes={f: n for f in BATCHED_MODEL_FIELDS})
-            self.d = mjw.put_data(mjm, mjd, nworld=n, nconmax=config.nconmax, njmax=config.njmax)
+            self.d = mjw.put_data(mjm, mjd, nworld=n, nconmax=self.nconmax, njmax=self.njmax)
         self.m.opt.warn_overflow = FAULT_OVERFLOWS  # no device printf for solver iteration limits
         if scene.config.box_box_primitive:
             # Read when the narrow phase is built: box pairs go to the analytic collider.

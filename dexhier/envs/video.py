@@ -295,10 +295,11 @@ class RolloutRecorder:
         self.env, self.world, self.config = base, world, cfg
         scene = base.scene
         model = scene.use_variant(int(base.sim.variant_ids[world]), copy.copy(scene.mjm))
-        self._live = _live_geom(scene, int(base.sim.variant_ids[world]))
-        model.geom_rgba[self._live] = cfg.object_rgba
+        self._live_all = _live_geoms(scene, int(base.sim.variant_ids[world]))
+        self._live = self._live_all[0]
+        model.geom_rgba[self._live_all] = cfg.object_rgba
         for g in getattr(scene, "object_geoms", ()):
-            if g != self._live:
+            if g not in self._live_all:
                 model.geom_group[g] = HIDDEN_GROUP
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, cfg.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, cfg.height)
@@ -431,15 +432,16 @@ class RolloutRecorder:
         if cfg.backdrop_rgba is not None:
             centre = (*HAND_CENTRE[:2], cfg.backdrop_height)
             _add_geom(scene, mujoco.mjtGeom.mjGEOM_BOX, (2.0, 2.0, 0.001), centre, np.eye(3).ravel(), cfg.backdrop_rgba)
-        reach = self._model.geom_rbound[self._live] + cfg.axis_length  # out of the object
+        reach = self._object_reach() + cfg.axis_length  # out of the object
         poses = [(pos, overlay.goal, cfg.goal_rgba)] if overlay.goal is not None else []
         if overlay.estimate is not None:
             poses.append((*overlay.estimate, cfg.estimate_rgba))
         if cfg.pose_style == "ghost":
-            source = next(scene.geoms[i] for i in range(scene.ngeom)
-                          if scene.geoms[i].objtype == mujoco.mjtObj.mjOBJ_GEOM and scene.geoms[i].objid == self._live)
+            sources = {scene.geoms[i].objid: scene.geoms[i] for i in range(scene.ngeom)
+                       if scene.geoms[i].objtype == mujoco.mjtObj.mjOBJ_GEOM and scene.geoms[i].objid in self._live_all}
             for p, q, rgb in poses:
-                self._add_ghost(source, p, q, (*rgb, cfg.ghost_alpha))
+                for g in self._live_all:
+                    self._add_ghost(sources[g], g, p, q, (*rgb, cfg.ghost_alpha))
         elif poses:
             _add_axes(scene, pos, quat, reach, alpha=1.0, cap=None)
             for p, q, rgb in poses:
@@ -451,9 +453,16 @@ class RolloutRecorder:
             # tests check that the head reaches pos + half): ask for twice the length
             mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.15 * cfg.axis_length, pos - half, pos + 3 * half)
 
-    def _add_ghost(self, source, pos: np.ndarray, quat: np.ndarray, rgba) -> None:
-        """A copy of the object's geom ``source`` for the body pose ``(pos, quat)``."""
-        g = self._live
+    def _object_reach(self) -> float:
+        """How far the object's shown geoms reach from its body origin (a single geom: its
+        bounding radius)."""
+        m, live = self._model, self._live_all
+        if len(live) == 1:
+            return float(m.geom_rbound[live[0]])
+        return float(max(np.linalg.norm(m.geom_pos[g]) + m.geom_rbound[g] for g in live))
+
+    def _add_ghost(self, source, g: int, pos: np.ndarray, quat: np.ndarray, rgba) -> None:
+        """A copy of the object's geom ``g`` (drawn as ``source``) for the body pose ``(pos, quat)``."""
         body_quat = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
         geom_pos, geom_quat, mat = np.zeros(3), np.zeros(4), np.zeros(9)
         mujoco.mju_rotVecQuat(geom_pos, self._model.geom_pos[g], body_quat)
@@ -510,11 +519,15 @@ class RolloutRecorder:
         return np.asarray(image)
 
 
-def _live_geom(scene, variant: int) -> int:
-    """The object geom variant ``variant`` collides with (a scene of one object geom: that one)."""
+def _live_geoms(scene, variant: int) -> list[int]:
+    """The object geoms variant ``variant`` collides with, which the video shows (several for
+    a convex decomposition: the video draws its collision parts; a scene of one object geom:
+    that one)."""
+    if hasattr(scene, "variant_live"):
+        return [int(g) for g in scene.object_geoms[scene.variant_live[variant]]]
     if hasattr(scene, "variant_geoms"):
-        return int(scene.variant_geoms[variant])
-    return int(scene.object_geom)
+        return [int(scene.variant_geoms[variant])]
+    return [int(scene.object_geom)]
 
 
 def _free_camera(view: ViewConfig) -> mujoco.MjvCamera:
