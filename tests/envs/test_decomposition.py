@@ -1,0 +1,171 @@
+"""A non-convex user object as a convex decomposition (``ObjectSpec(collision="decompose")``):
+the parts and their cache, the errors, the scene's geoms and inertia, and a torus whose hole
+stays open to a fingertip (a single convex hull fills it)."""
+
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+
+import mujoco
+import mujoco_warp as mjw
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from dexhier.envs import ObjectSpec, SceneConfig, build_scene
+from dexhier.envs.decomposition import DecompositionConfig, cached_decomposition, check_parts, decomposition_key
+from dexhier.envs.objects import MAX_HULL_VERTICES
+from dexhier.envs.scene import OBJECT_MASS, PARK_OFFSET, VARIANT_FIELDS, true_inertial
+from dexhier.envs.sim import DECOMPOSED_NJMAX, NJMAX, BatchedSim, SimConfig
+
+pytest.importorskip("coacd")
+
+
+def torus() -> trimesh.Trimesh:
+    """A torus whose hole (18 mm radius at 7 cm) a fingertip (12 mm radius) passes through."""
+    return trimesh.creation.torus(major_radius=0.028, minor_radius=0.009, major_sections=32, minor_sections=16)
+
+
+@pytest.fixture(scope="module")
+def torus_file(tmp_path_factory) -> str:
+    path = tmp_path_factory.mktemp("decomp") / "torus.stl"
+    torus().export(path)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def scene(torus_file):
+    """A decomposed torus, the same torus as one hull, and a sphere, in one scene."""
+    dec = ObjectSpec("torus", mesh=torus_file, collision="decompose", scales=(1.0,))
+    hull = ObjectSpec("torus_hull", mesh=torus_file, scales=(1.0,))
+    return build_scene(SceneConfig(objects=("tennis_ball",), user_objects=(dec, hull), scale_jitter=0.0))
+
+
+def test_parts_are_cached_beside_the_mesh_and_keyed_by_mesh_and_settings(torus_file, scene, monkeypatch):
+    spec = ObjectSpec("torus", mesh=torus_file, collision="decompose", scales=(1.0,))
+    path = spec.decomposition_cache_path()
+    assert path == Path(torus_file).with_name("torus.torus.parts.npz") and path.exists()  # the scene made it
+    parts = scene.assets["torus"].parts
+    assert 2 <= len(parts) <= spec.decomposition.max_parts
+    assert all(4 <= len(p) <= MAX_HULL_VERTICES for p in parts)
+    monkeypatch.setitem(sys.modules, "coacd", None)  # CoACD gone: the cache still serves
+    again = spec.asset().parts
+    assert all(np.array_equal(a, b) for a, b in zip(parts, again, strict=True))
+    other = ObjectSpec("torus", mesh=torus_file, collision="decompose", decomposition=DecompositionConfig(seed=1))
+    with pytest.raises(ImportError, match=r"dexhier\[decompose\]"):  # other settings: decompose again
+        other.asset()
+    mesh = spec.asset().mesh
+    assert decomposition_key(mesh, DecompositionConfig()) != decomposition_key(mesh, DecompositionConfig(seed=1))
+    in_memory = ObjectSpec("ring", mesh=torus(), grasp_cache="/data/ring.grasps.npz", collision="decompose")
+    assert in_memory.decomposition_cache_path() == Path("/data/ring.parts.npz")
+
+
+def test_too_many_or_degenerate_parts_and_bad_options_fail_clearly(tmp_path):
+    mesh = torus()
+    box = trimesh.creation.box(extents=(0.01, 0.01, 0.01)).vertices
+    with pytest.raises(ValueError, match="more than max_parts=2"):
+        check_parts((box, box + 0.01, box + 0.02), mesh, DecompositionConfig(max_parts=2), name="t")
+    flat = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.01, 0.01, 1e-9]])
+    with pytest.raises(ValueError, match="part 1 of 2 is degenerate"):
+        check_parts((box, flat), mesh, DecompositionConfig(), name="t")
+    # a cache file holding such parts is checked too
+    path = tmp_path / "t.parts.npz"
+    np.savez(path, key=decomposition_key(mesh, DecompositionConfig()), vertices=np.concatenate([box, flat]),
+             counts=np.array([8, 4]))
+    with pytest.raises(ValueError, match="degenerate"):
+        cached_decomposition(mesh, DecompositionConfig(), path, name="t")
+    with pytest.raises(ValueError, match="max_parts must be in"):
+        DecompositionConfig(max_parts=100)
+    with pytest.raises(ValueError, match="threshold"):
+        DecompositionConfig(threshold=0.0)
+    with pytest.raises(ValueError, match="collision must be one of"):
+        ObjectSpec("t", mesh="/data/t.obj", collision="vhacd")
+    spec = ObjectSpec.from_mapping({"name": "t", "mesh": "/data/t.obj", "collision": "decompose",
+                                    "decomposition": {"max_parts": 8}})
+    assert spec.decomposition == DecompositionConfig(max_parts=8)
+    with pytest.raises(ValueError, match="no option"):
+        ObjectSpec.from_mapping({"name": "t", "mesh": "/data/t.obj", "decomposition": {"parts": 8}})
+
+
+def test_scene_has_a_geom_per_part_the_unused_parked_and_the_true_inertia(scene):
+    m, dec = scene.mjm, scene.assets["torus"]
+    names = [v.object_name for v in scene.variants]
+    v_dec, v_hull, v_ball = names.index("torus"), names.index("torus_hull"), names.index("tennis_ball")
+    parts = len(dec.parts)
+    assert scene.geom_slots == (*(("mesh", k) for k in range(parts)), ("sphere", 0))
+    assert (m.geom_bodyid[scene.object_geoms] == scene.object_body).all()
+    assert (m.geom_type[scene.object_geoms[:parts]] == mujoco.mjtGeom.mjGEOM_MESH).all()
+    assert scene.variant_live.sum(axis=1).tolist() == [1, 1, 1, parts, 1]
+    assert scene.variants[v_dec].parts == parts and scene.variants[v_hull].parts == 1
+    for name, _ in VARIANT_FIELDS:  # every variant has a row for every object geom
+        assert len(scene.variant_rows[name]) == scene.num_variants
+    pos = scene.variant_rows["geom_pos"]
+    for v in range(scene.num_variants):
+        np.testing.assert_array_equal(pos[v][~scene.variant_live[v]], [PARK_OFFSET] * int((~scene.variant_live[v]).sum()))
+        assert (np.linalg.norm(pos[v][scene.variant_live[v]], axis=1) < 0.05).all()
+    dataid = scene.variant_rows["geom_dataid"][v_dec, :parts]
+    assert len(set(dataid.tolist())) == parts  # one mesh asset per part
+    # body inertia: the true torus's (the hole is empty), not the hull's (a filled disc)
+    mesh = dec.scaled(scene.variants[v_dec].scale)[0]
+    com, _ = true_inertial(mesh, OBJECT_MASS)
+    want = np.sort(mesh.principal_inertia_components * OBJECT_MASS / mesh.volume)
+    rows = scene.variant_rows
+    np.testing.assert_allclose(np.sort(rows["body_inertia"][v_dec]), want, rtol=1e-6)
+    np.testing.assert_allclose(rows["body_ipos"][v_dec], com, atol=1e-9)
+    assert rows["body_mass"][v_dec] == pytest.approx(OBJECT_MASS)
+    assert np.max(rows["body_inertia"][v_hull]) < 0.85 * np.max(want)
+    parts_volume = sum(trimesh.convex.convex_hull(p).volume for p in dec.parts)
+    assert parts_volume > dec.mesh.volume  # the parts overlap or fill: summing them would be wrong
+    for v in (v_dec, v_hull, v_ball):  # classic MuJoCo steps every variant
+        model = scene.use_variant(v, copy.copy(m))
+        d = mujoco.MjData(model)
+        mujoco.mj_step(model, d)
+        assert np.isfinite(d.qpos).all()
+
+
+def _into_the_hole(scene, depth: float = 0.003) -> tuple[np.ndarray, int]:
+    """qpos that puts the torus's hole over the index fingertip, the torus's axis along the
+    tip capsule's, so that the tip's end pokes ``depth`` past the torus's lower face into the
+    hole (where a hull has a flat face); and that tip's geom id."""
+    m = scene.mjm
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    tip = int(scene.fingertip_geoms[0])
+    axis = d.geom_xmat[tip].reshape(3, 3)[:, 2].copy()
+    half_thickness = 0.5 * float(scene.assets["torus"].mesh.extents[2])
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, axis)
+    qpos = m.qpos0.copy()
+    a = scene.object_qpos
+    qpos[a:a + 3] = d.site_xpos[scene.fingertip_sites[0]] + (half_thickness - depth) * axis
+    qpos[a + 3:a + 7] = quat
+    return qpos, tip
+
+
+def test_a_fingertip_in_the_torus_hole_touches_a_hull_not_the_parts(scene):
+    """Would fail with a single convex hull: the hull fills the hole, the decomposition keeps
+    it open, in classic MuJoCo and in MuJoCo Warp."""
+    names = [v.object_name for v in scene.variants]
+    v_dec, v_hull = names.index("torus"), names.index("torus_hull")
+    qpos, tip = _into_the_hole(scene)
+    gaps = {}
+    for v in (v_dec, v_hull):
+        model = scene.use_variant(v, copy.copy(scene.mjm))
+        d = mujoco.MjData(model)
+        d.qpos[:] = qpos
+        mujoco.mj_forward(model, d)
+        live = scene.object_geoms[scene.variant_live[v]]
+        gaps[v] = min(mujoco.mj_geomDistance(model, d, tip, int(g), 0.05, None) for g in live)
+    assert gaps[v_dec] > 0.003, gaps  # clear of every part by millimetres
+    assert gaps[v_hull] < -0.002, gaps  # inside the hull's flat face
+    sim = BatchedSim(scene, SimConfig(num_worlds=2), variant_ids=np.array([v_dec, v_hull]))
+    assert sim.njmax == DECOMPOSED_NJMAX > NJMAX
+    q = torch.as_tensor(qpos, dtype=torch.float32).expand(2, -1).clone()
+    sim.reset_worlds(torch.ones(2, dtype=torch.bool), q, q[:, :16])
+    sim.kinematics()
+    mjw.collision(sim.m, sim.d)
+    touching = sim.geom_contacts(torch.tensor([tip]), scene.object_geoms, max_dist=0.0)[:, 0]
+    assert touching.tolist() == [False, True]
