@@ -14,12 +14,20 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from helpers.scenes import object_scene
 
-from dexhier.envs import ObjectSpec, SceneConfig, build_scene
-from dexhier.envs.decomposition import DecompositionConfig, cached_decomposition, check_parts, decomposition_key
+from dexhier.envs import ObjectSpec, RotationConfig, RotationEnv, SceneConfig, build_scene
+from dexhier.envs.decomposition import (
+    DecompositionConfig,
+    cached_decomposition,
+    check_parts,
+    decomposition_key,
+)
+from dexhier.envs.grasp_cache import GraspCache
 from dexhier.envs.objects import MAX_HULL_VERTICES
 from dexhier.envs.scene import OBJECT_MASS, PARK_OFFSET, VARIANT_FIELDS, true_inertial
 from dexhier.envs.sim import DECOMPOSED_NJMAX, NJMAX, BatchedSim, SimConfig
+from dexhier.render import depth_metrics, raycast_depth
 
 pytest.importorskip("coacd")
 
@@ -169,3 +177,61 @@ def test_a_fingertip_in_the_torus_hole_touches_a_hull_not_the_parts(scene):
     mjw.collision(sim.m, sim.d)
     touching = sim.geom_contacts(torch.tensor([tip]), scene.object_geoms, max_dist=0.0)[:, 0]
     assert touching.tolist() == [False, True]
+
+
+def annulus() -> trimesh.Trimesh:
+    return trimesh.creation.annulus(r_min=0.015, r_max=0.032, height=0.03, sections=32)
+
+
+def _true_surface_reference(env, w: int) -> np.ndarray:
+    """Ray-cast depth of world ``w``'s object as its true (render) mesh, hidden where a hand
+    geom is nearer: the object's true surface cast alone, and the hand cast with the object's
+    collision parts made invisible (``mj_ray`` skips them)."""
+    scene, sim, cam = env.scene, env.sim, env.camera.renderer.camera
+    v = int(sim.variant_ids[w])
+    var = scene.variants[v]
+    qpos = sim.data.qpos[w].double().numpy()
+    a = scene.object_qpos
+    obj = object_scene(scene.assets[var.object_name].scaled(var.scale)[0])
+    view = {"cam_pos": cam.pos[w].numpy(), "cam_rot": cam.rot[w].numpy(), "intrinsics": cam.intrinsics[w].numpy(),
+            "height": cam.config.height, "width": cam.config.width}
+    d = mujoco.MjData(obj.model)
+    d.qpos[:] = qpos[a:a + 7]
+    mujoco.mj_kinematics(obj.model, d)
+    surface = raycast_depth(obj.model, d, object_geoms=obj.object_geoms, **view)
+    hand_model = scene.use_variant(v, copy.copy(scene.mjm))
+    hand_model.geom_rgba[scene.object_geoms, 3] = 0.0
+    hand_model.geom_rgba[scene.hand_geoms, 3] = 1.0
+    d = mujoco.MjData(hand_model)
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(hand_model, d)
+    hand = raycast_depth(hand_model, d, object_geoms=scene.hand_geoms, **view)
+    return np.where((surface > 0) & ((hand == 0) | (surface < hand)), surface, 0.0).astype(np.float32)
+
+
+def test_decomposed_torus_and_annulus_build_step_render_and_hold(torus_file, scene, tmp_path):
+    ring = str(tmp_path / "ring.obj")
+    annulus().export(ring)
+    # the torus as in ``scene``, whose build left its parts in the cache: only the ring decomposes
+    specs = tuple(ObjectSpec(name, mesh=path, collision="decompose", scales=(1.0,), grasps_per_variant=2,
+                             grasp_worlds=32)
+                  for name, path in (("torus", torus_file), ("ring", ring)))
+    cfg = RotationConfig(num_worlds=4, scene=SceneConfig(objects=(), user_objects=specs), depth=True, seed=3)
+    env = RotationEnv(cfg)  # decomposes both, generates their grasps on the CPU
+    for spec in specs:
+        assert spec.decomposition_cache_path().exists() and spec.grasp_cache_path().exists()
+        assert GraspCache.load(spec.grasp_cache_path()).settings["user_object"]["collision"] == "decompose"
+    assert all(v.decomposed and v.parts >= 2 for v in env.scene.variants)
+    td = env.reset()
+    start_z = env.sim.object_pose()[0][:, 2].clone()
+    for _ in range(3):  # targets held still
+        td["action"] = torch.zeros(4, 16)
+        td = env.step(td)["next"]
+    z = env.sim.object_pose()[0][:, 2]
+    held = (z > cfg.drop_height) & (z > start_z - 0.01)
+    assert int(env.fault_count) == 0
+    assert {int(env.sim.variant_ids[w]) for w in held.nonzero()[:, 0]} == {0, 1}, (start_z, z)  # each one holds
+    depth = td["depth"][:, 0].numpy()
+    for w in range(4):
+        m = depth_metrics(depth[w], _true_surface_reference(env, w))
+        assert m["ref_pixels"] > 100 and m["iou"] >= 0.9 and m["median_abs_err_mm"] <= 2.0, (w, m)
