@@ -25,6 +25,7 @@ from dexhier.envs.decomposition import (
 )
 from dexhier.envs.grasp_cache import GraspCache
 from dexhier.envs.objects import MAX_HULL_VERTICES
+from dexhier.envs.randomization import DomainRandomizer, RandomizationConfig
 from dexhier.envs.scene import OBJECT_MASS, PARK_OFFSET, VARIANT_FIELDS, true_inertial
 from dexhier.envs.sim import DECOMPOSED_NJMAX, NJMAX, BatchedSim, SimConfig
 from dexhier.render import depth_metrics, raycast_depth
@@ -235,3 +236,16 @@ def test_decomposed_torus_and_annulus_build_step_render_and_hold(torus_file, sce
     for w in range(4):
         m = depth_metrics(depth[w], _true_surface_reference(env, w))
         assert m["ref_pixels"] > 100 and m["iou"] >= 0.9 and m["median_abs_err_mm"] <= 2.0, (w, m)
+
+
+def test_randomization_reaches_every_part(scene):
+    """Friction is drawn per world for every geom, so for each part of a decomposition; the
+    mass and inertia are drawn for the one object body."""
+    v_dec = [v.object_name for v in scene.variants].index("torus")
+    sim = BatchedSim(scene, SimConfig(num_worlds=2), variant_ids=np.array([v_dec, v_dec]))
+    rand = DomainRandomizer(sim, RandomizationConfig(), control_dt=0.05)
+    rand.randomize(torch.ones(2, dtype=torch.bool), torch.Generator().manual_seed(0))
+    parts = torch.as_tensor(scene.object_geoms[scene.variant_live[v_dec]])
+    friction = sim.model.geom_friction[:, parts, 0]
+    torch.testing.assert_close(friction, rand.priv[:, 1:2].expand_as(friction))
+    torch.testing.assert_close(sim.model.body_mass[:, scene.object_body], rand.priv[:, 0])
