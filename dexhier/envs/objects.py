@@ -402,7 +402,15 @@ class ObjectSpec:
         return mesh
 
     def asset(self, *, max_hull_vertices: int = MAX_HULL_VERTICES) -> ObjectAsset:
-        """The object at its nominal size, checked: a clean closed surface with volume."""
+        """The object at its nominal size, checked: a clean closed surface with volume; with
+        ``collision="decompose"`` also its convex parts (read from
+        :meth:`decomposition_cache_path`, or decomposed and stored there), each reduced to at
+        most ``max_hull_vertices`` vertices as a hull is.
+
+        Raises:
+            ImportError: a decomposition is needed and CoACD is not installed.
+            ValueError: a bad mesh, or too many or degenerate parts.
+        """
         mesh = self.load_mesh()
         if not np.isfinite(mesh.vertices).all():
             raise ValueError(f"object {self.name!r}: the mesh has non-finite vertices")

@@ -13,9 +13,9 @@ loaded variants, and as many mesh geoms as the most parts of any variant. In eac
 geoms of its variant are live and the others sit ``PARK_OFFSET`` away in the object's frame,
 where the broad phase drops every pair with them (their bounds stay real, so no filter mistakes
 them for planes). The rows are read off one compiled model per variant in which only the live
-geoms are placed, so MuJoCo itself computes each shape's bounds and frame and the body's
-inertia (no re-derivation here): from the live hull or primitive, or, for a decomposition, from
-the true mesh (see :func:`true_inertial`).
+geoms carry its shapes, so MuJoCo itself computes each shape's bounds and frame and the body's
+inertia and inertial frame: from the live hull or primitive (the only geom with mass) or, for a
+decomposition, from the true mesh's inertia tensor (:func:`true_inertial`).
 
 Example:
     >>> from dexhier.envs.scene import SceneConfig, build_scene
