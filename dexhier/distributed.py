@@ -8,28 +8,35 @@ this module.
 
 The helpers are what the learners and the loop reduce across ranks: sums of tensors
 (:func:`all_reduce_sum_`), moments of data spread over the ranks (:func:`pooled_mean_var`),
-the gradient of one flat buffer (:class:`FlatGradients`), rank 0's decisions
-(:func:`rank0_decides`), and checks that every rank holds rank 0's tensors
-(:func:`broadcast_tensors_`, :func:`check_same`).
+gradients (:class:`AveragedGradients`, one all-reduce of one flat buffer), logged metrics
+(:func:`mean_over_ranks`), rank 0's decisions (:func:`rank0_decides`), and checks that every
+rank holds rank 0's tensors (:func:`broadcast_tensors_`, :func:`check_same`).
 
-Faults. Every collective waits at most the ``timeout`` given to :func:`init`. A rank that dies
-(an exception, a kill) ends with a non-zero status, and torchrun's agent then stops the other
-ranks; a rank that hangs makes the others' next collective fail once the timeout has passed
-(NCCL: its watchdog aborts the communicator and ends the process, torch's default
-``TORCH_NCCL_ASYNC_ERROR_HANDLING``; gloo: the collective raises). Either way the job stops,
-with the failing rank's error in torchrun's report, rather than waiting forever.
+Faults. Every collective waits at most the ``timeout_minutes`` given to :func:`init`. A rank that
+dies (an exception, a kill) ends with a non-zero status, and torchrun's agent then stops the
+other ranks; a rank that hangs makes the others' next collective fail once the timeout has
+passed (NCCL: its watchdog aborts the communicator and ends the process; gloo: the collective
+raises). Either way the job stops, with the failing rank's error in torchrun's report, rather
+than waiting forever.
 """
 
 from __future__ import annotations
 
 import datetime
+import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
+import numpy as np
 import torch
 import torch.distributed as dist
 
 LAUNCH_VARIABLES = ("WORLD_SIZE", "RANK", "LOCAL_RANK")
+STRICT_METRICS = ("loss", "grad_norm")
+"""Prefixes of the metrics that :func:`mean_over_ranks` makes NaN when any rank's is not finite
+(a diverged update must show on every rank, so that every rank stops)."""
+
+_host_group: dist.ProcessGroup | None = None  # gloo, beside an NCCL group: host-side decisions
 
 
 def launched() -> bool:
@@ -67,6 +74,7 @@ def init(device: str, *, timeout_minutes: float) -> torch.device:
             docstring). It must cover the longest stretch one rank works alone: a checkpoint
             or a rendered video written by rank 0, the first kernel compilation.
     """
+    global _host_group
     dev = torch.device(device)
     if not launched():
         return dev
@@ -80,30 +88,38 @@ def init(device: str, *, timeout_minutes: float) -> torch.device:
         if dev.index is not None and world > 1:
             raise ValueError(f"device={device!r} with {world} ranks: each rank takes cuda:LOCAL_RANK; use device=cuda")
         if not torch.cuda.is_available() or local >= torch.cuda.device_count():
-            raise RuntimeError(f"rank with LOCAL_RANK={local} needs a CUDA device of that index; "
+            raise RuntimeError(f"the rank with LOCAL_RANK={local} needs a CUDA device of that index; "
                                f"{torch.cuda.device_count()} visible")  # fmt: skip
-        dev = torch.device("cuda", local)
+        dev = torch.device("cuda", local if dev.index is None else dev.index)
         torch.cuda.set_device(dev)
     elif dev.type != "cpu":
-        raise ValueError(f"device={device!r}: several ranks run on cpu (gloo) or cuda (NCCL)")
+        raise ValueError(f"device={device!r}: the ranks run on cpu (gloo) or cuda (NCCL)")
     backend = "nccl" if dev.type == "cuda" else "gloo"
     if initialised():
         if dist.get_backend() != backend:
             raise RuntimeError(f"the process group runs {dist.get_backend()}, but device={device!r} needs {backend}")
         return dev
-    dist.init_process_group(backend, timeout=datetime.timedelta(minutes=timeout_minutes))
+    timeout = datetime.timedelta(minutes=timeout_minutes)
+    dist.init_process_group(backend, timeout=timeout)
+    # host-side decisions (the wall-clock budget) go through gloo, so they never wait for the GPU
+    _host_group = dist.new_group(backend="gloo", timeout=timeout) if backend == "nccl" else None
     return dev
 
 
 def teardown() -> None:
-    """Leave the process group (if any)."""
+    """Leave the process group (if any). Call it only after a run that ended on every rank."""
+    global _host_group
     if initialised():
         dist.destroy_process_group()
+    _host_group = None
 
 
 def rank_seed(seed: int) -> int:
-    """This rank's seed: ``seed`` on rank 0, a distinct one on every other rank (its own worlds)."""
-    return (seed + 1_000_003 * rank()) % (2**31 - 1) if rank() else seed
+    """This rank's seed: ``seed`` itself on rank 0 (a single process's), on every other rank one
+    mixed from ``(seed, rank)``, so no rank of one run replays a rank of a run of another seed."""
+    if rank() == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, rank()]).generate_state(1)[0]) % (2**31 - 1)
 
 
 def _comm_device() -> torch.device:
@@ -118,38 +134,54 @@ def all_reduce_sum_(tensor: torch.Tensor) -> torch.Tensor:
     return tensor
 
 
-def barrier() -> None:
-    """Wait until every rank is here."""
+def all_reduce_mean_(tensor: torch.Tensor) -> torch.Tensor:
+    """Average ``tensor`` over the ranks, in place; returns it."""
     if world_size() > 1:
-        dist.barrier()
+        dist.all_reduce(tensor, op=dist.ReduceOp.SUM)
+        tensor.div_(world_size())
+    return tensor
+
+
+def barrier() -> None:
+    """Wait until every rank is here (on the host)."""
+    if world_size() > 1:
+        dist.barrier(group=_host_group)
 
 
 def rank0_decides(flag: bool) -> bool:
-    """Rank 0's ``flag`` on every rank (e.g. whether its clock says the time budget is spent)."""
+    """Rank 0's ``flag`` on every rank (e.g. whether its clock says the time budget is spent).
+
+    A host-side broadcast (gloo), so it never waits for queued GPU work."""
     if world_size() == 1:
         return flag
-    value = torch.tensor([float(flag)], device=_comm_device())
-    dist.broadcast(value, src=0)
+    value = torch.tensor([float(flag)])
+    if _host_group is None and dist.get_backend() == "nccl":
+        value = value.to(_comm_device())
+    dist.broadcast(value, src=0, group=_host_group)
     return bool(value.item())
 
 
-def pooled_mean_var(x: torch.Tensor, *, dim: int | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Mean, variance (biased) and count of ``x`` over every rank's rows, as of their concatenation.
+def pooled_mean_var(x: torch.Tensor, *, dim: int | None = None,
+                    unbiased: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
+    """Mean, variance and count of ``x`` over every rank's rows, as of their concatenation.
 
-    ``dim=None``: over all elements (0-d results); else over that dimension. Sums of ``x`` and
-    ``x²`` are taken in float64 and summed over the ranks (one all-reduce), so the result
-    equals the statistics of the concatenated data to float32 precision.
+    ``dim=None``: over all elements (0-d results); else over that dimension. ``unbiased``:
+    the variance divides by count − 1 (``Tensor.std``'s default), else by count. Sums of ``x``
+    and ``x²`` are taken in float64 and summed over the ranks (one all-reduce), so the result
+    equals the statistics of the concatenated data to float32 precision. Results in ``x``'s
+    dtype (the count in float64).
     """
     x64 = x.detach().to(torch.float64)
     n = x64.numel() if dim is None else x64.shape[dim]
     sums = x64.sum() if dim is None else x64.sum(dim)
     squares = x64.square().sum() if dim is None else x64.square().sum(dim)
-    packed = torch.cat([torch.full((1,), float(n), dtype=torch.float64, device=x.device), sums.reshape(-1),
-                        squares.reshape(-1)])  # fmt: skip
-    all_reduce_sum_(packed)
+    count = torch.full((1,), float(n), dtype=torch.float64, device=x.device)
+    packed = all_reduce_sum_(torch.cat([count, sums.reshape(-1), squares.reshape(-1)]))
     count, width = packed[0], sums.numel()
     mean = packed[1:1 + width] / count
     var = (packed[1 + width:] / count - mean.square()).clamp_min(0.0)
+    if unbiased:
+        var = var * count / (count - 1).clamp_min(1.0)
     shape = sums.shape
     return mean.reshape(shape).to(x.dtype), var.reshape(shape).to(x.dtype), count
 
@@ -160,18 +192,18 @@ class FlatGradients:
     Each parameter's ``.grad`` is set, once, to its slice of the buffer; backward passes then add
     into it in place, so :meth:`zero_` replaces ``optimizer.zero_grad`` (which would drop the
     views). After :meth:`average_` every rank holds the mean of the ranks' gradients, which
-    gradient clipping and the optimizer then read. The buffer's address never changes, so the
-    backward pass and the optimizer step can each be a captured CUDA graph, with the
-    all-reduce (never captured) between them.
+    gradient clipping and the optimizer then read. The buffer's address never changes, so a
+    captured CUDA graph of the minibatch step (backward, all-reduce, clipping, optimizer) stays
+    valid: NCCL's collectives can be captured in CUDA graphs.
     """
 
     def __init__(self, params: Sequence[torch.nn.Parameter]) -> None:
         params = list(params)
         if not params:
             raise ValueError("FlatGradients needs at least one parameter")
-        dtypes = {p.dtype for p in params} | {p.device for p in params}
-        if len(dtypes) != 2:
-            raise ValueError(f"FlatGradients needs parameters of one dtype on one device, got {sorted(map(str, dtypes))}")
+        kinds = {(p.dtype, p.device) for p in params}
+        if len(kinds) != 1:
+            raise ValueError(f"FlatGradients needs parameters of one dtype on one device, got {sorted(map(str, kinds))}")
         self.flat = torch.zeros(sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device)
         offset = 0
         for p in params:
@@ -183,7 +215,68 @@ class FlatGradients:
 
     def average_(self) -> None:
         """Replace every rank's gradient by the mean over the ranks."""
-        all_reduce_sum_(self.flat).div_(world_size())
+        all_reduce_mean_(self.flat)
+
+
+class AveragedGradients:
+    """Zeroing and averaging the gradients of one optimizer's ``params``, whatever the world size.
+
+    One process: ``optimizer.zero_grad(set_to_none=True)`` and no averaging, exactly as a
+    learner without this class. Several ranks: a :class:`FlatGradients` buffer, zeroed in place
+    and averaged in one all-reduce. Call :meth:`zero_` before the backward pass and
+    :meth:`average_` after it, before clipping.
+
+    A parameter that receives no gradient in a step keeps a zero one with several ranks (not
+    None): Adam then decays its moments, and it stays where it is as long as it never had a
+    gradient.
+    """
+
+    def __init__(self, optimizer: torch.optim.Optimizer, params: Iterable[torch.nn.Parameter]) -> None:
+        self.optimizer = optimizer
+        trained = [p for p in params if p.requires_grad]
+        self.flat = FlatGradients(trained) if world_size() > 1 else None
+
+    def zero_(self) -> None:
+        if self.flat is None:
+            self.optimizer.zero_grad(set_to_none=True)
+        else:
+            self.flat.zero_()
+
+    def average_(self) -> None:
+        if self.flat is not None:
+            self.flat.average_()
+
+
+def mean_over_ranks(metrics: Mapping[str, torch.Tensor | float]) -> dict[str, torch.Tensor | float]:
+    """Each metric's mean over the ranks, NaN-aware: a metric is averaged over the ranks where it
+    is finite (e.g. episode means, NaN where no episode ended), NaN where none is; the losses and
+    the gradient norm (:data:`STRICT_METRICS`) are NaN where any rank's is not finite.
+
+    One process: ``metrics`` unchanged. Several: 0-d float64 CPU tensors. Every rank must pass
+    the same names (the same stage does)."""
+    if world_size() == 1:
+        return dict(metrics)
+    names = sorted(metrics)
+    device = _comm_device()
+    values = torch.stack([torch.as_tensor(metrics[k]).detach().reshape(()).to(device, torch.float64) for k in names])
+    finite = torch.isfinite(values)
+    packed = all_reduce_sum_(torch.cat([torch.where(finite, values, 0.0), finite.double(), (~finite).double()]))
+    sums, counts, bad = packed.cpu().split(len(names))
+    means = torch.where(counts > 0, sums / counts.clamp_min(1.0), math.nan)
+    out = {}
+    for i, name in enumerate(names):
+        strict = name.startswith(STRICT_METRICS) and bad[i] > 0
+        out[name] = torch.tensor(math.nan, dtype=torch.float64) if strict else means[i]
+    return out
+
+
+def _broadcast_(tensor: torch.Tensor) -> None:
+    if tensor.dtype == torch.bool:  # not every backend broadcasts bool
+        carrier = tensor.to(torch.uint8)
+        dist.broadcast(carrier, src=0)
+        tensor.copy_(carrier.bool())
+    else:
+        dist.broadcast(tensor, src=0)
 
 
 def broadcast_tensors_(tensors: Iterable[torch.Tensor]) -> None:
@@ -191,16 +284,16 @@ def broadcast_tensors_(tensors: Iterable[torch.Tensor]) -> None:
     same networks, whatever its own initialisation drew)."""
     if world_size() == 1:
         return
-    for t in tensors:
-        with torch.no_grad():
-            dist.broadcast(t.data, src=0)
+    with torch.no_grad():
+        for t in tensors:
+            _broadcast_(t.data)
 
 
-def check_same(tensors: dict[str, torch.Tensor], *, what: str) -> None:
+def check_same(tensors: Mapping[str, torch.Tensor], *, what: str) -> None:
     """Raise on every rank unless every rank's ``tensors`` equal rank 0's bit for bit.
 
-    A debugging aid (it broadcasts every tensor): the data-parallel learners keep the ranks
-    identical by construction, and this checks that they do.
+    A check (it broadcasts every tensor): the data-parallel learners keep the ranks identical
+    by construction, and this verifies that they do. Every rank must pass the same names.
     """
     if world_size() == 1:
         return
@@ -208,11 +301,10 @@ def check_same(tensors: dict[str, torch.Tensor], *, what: str) -> None:
     for name, t in tensors.items():
         mine = t.detach()
         theirs = mine.clone()
-        dist.broadcast(theirs, src=0)
+        _broadcast_(theirs)
         if not torch.equal(mine, theirs):
             differ.append(name)
-    count = torch.tensor([float(len(differ))], device=_comm_device())
-    all_reduce_sum_(count)
+    count = all_reduce_sum_(torch.tensor([float(len(differ))], device=_comm_device()))
     if count.item() > 0:
         mine = f"; on rank {rank()}: {', '.join(differ[:5])}" if differ else ""
         raise RuntimeError(f"ranks diverged ({what}): {int(count.item())} tensor(s) differ from rank 0's{mine}")

@@ -7,6 +7,8 @@ update's forward. Rollouts (no autograd), GAE's value pass, evaluation and any f
 (``eval()``) read them without changing them, as HORA updates its statistics on the training
 minibatches alone. The update is tensor arithmetic, so it reads nothing back to the host and
 can sit inside a captured CUDA graph; the statistics are buffers, saved with the module.
+With several ranks (``dexhier.distributed``) each update folds the rows of every rank's pass
+(their moments summed in one all-reduce), so every rank keeps the statistics of the union.
 
 ``ObsNormView`` lets a second network (the critic) read one network's statistics without
 learning from its own pass, so a PPO update counts every row once, as HORA's single
@@ -26,6 +28,8 @@ from __future__ import annotations
 
 import torch
 from torch import nn
+
+from dexhier import distributed
 
 
 class RunningObsNorm(nn.Module):
@@ -51,8 +55,12 @@ class RunningObsNorm(nn.Module):
     def update(self, x: torch.Tensor) -> None:
         """Fold the rows of ``x`` [..., dim] into the statistics."""
         x = x.reshape(-1, x.shape[-1]).to(self.mean.dtype)
-        n = x.shape[0]
-        batch_mean, batch_var = x.mean(0), x.var(0, unbiased=False)
+        if distributed.world_size() > 1:  # the rows of every rank's pass: the ranks keep one normaliser
+            batch_mean, batch_var, count = distributed.pooled_mean_var(x, dim=0)
+            n = count.to(self.count.dtype)
+        else:
+            n = x.shape[0]
+            batch_mean, batch_var = x.mean(0), x.var(0, unbiased=False)
         total = self.count + n
         w = (n / total).to(self.mean.dtype)  # the batch's share of all rows seen
         delta = batch_mean - self.mean

@@ -21,7 +21,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from dexhier import keys
+from dexhier import distributed, keys
 from dexhier.modules.recurrent import IS_INIT
 
 
@@ -60,6 +60,9 @@ class DistillConfig:
 class SkillDistiller:
     """Learner of the distillation stage (``update(batch)`` for the training loop).
 
+    With several ranks (``dexhier.distributed``) each rank learns from its own batch and the
+    gradients are averaged over the ranks, so every rank takes the same step.
+
     Args:
         student: the trainable student (writes ``("skill", "z")``, ``("skill", "action")``).
         teacher: the frozen teacher (same outputs from privileged inputs).
@@ -74,6 +77,7 @@ class SkillDistiller:
                              f"{frames_per_batch} frames")
         self.student, self.teacher, self.config = student, teacher.requires_grad_(False).eval(), config
         self.optimizer = torch.optim.Adam(student.parameters(), lr=config.lr)
+        self.gradients = distributed.AveragedGradients(self.optimizer, student.parameters())
         self.minibatches = frames_per_batch // config.minibatch_size
 
     def loss(self, steps: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -94,8 +98,9 @@ class SkillDistiller:
             for i in range(self.minibatches):
                 idx = order[i * self.config.minibatch_size:(i + 1) * self.config.minibatch_size]
                 losses = self.loss(flat[idx])
-                self.optimizer.zero_grad(set_to_none=True)
+                self.gradients.zero_()
                 losses["loss"].backward()
+                self.gradients.average_()  # several ranks: the mean of their gradients
                 grad = torch.nn.utils.clip_grad_norm_(self.student.parameters(), self.config.max_grad_norm)
                 self.optimizer.step()
                 for k, v in {**losses, "grad_norm": grad}.items():

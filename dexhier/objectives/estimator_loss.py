@@ -17,7 +17,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
-from dexhier import keys
+from dexhier import distributed, keys
 from dexhier.modules.recurrent import IS_INIT
 from dexhier.rotations import quat_distance
 
@@ -96,7 +96,8 @@ class EstimatorLearner:
     """Learner of stage 2: one-step pose regression on the collected (detached) windows.
 
     The estimator re-runs on each collected step's own inputs, the skill's z_t
-    (``("skill", "z")``, written by the hierarchy before the estimator ran) included.
+    (``("skill", "z")``, written by the hierarchy before the estimator ran) included. With
+    several ranks (``dexhier.distributed``) the gradients are averaged over the ranks.
 
     Args:
         estimator: the ``StateEstimator`` being trained.
@@ -109,6 +110,7 @@ class EstimatorLearner:
             raise ValueError(f"minibatch_size={config.minibatch_size} must divide the batch of {frames_per_batch}")
         self.estimator, self.config = estimator, config
         self.optimizer = torch.optim.Adam(estimator.parameters(), lr=config.lr)
+        self.gradients = distributed.AveragedGradients(self.optimizer, estimator.parameters())
         self.minibatches = frames_per_batch // config.minibatch_size
 
     def update(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
@@ -123,8 +125,9 @@ class EstimatorLearner:
                 pred = self.estimator(steps.select(*self.estimator.in_keys, IS_INIT, strict=False).clone())
                 loss = pose_loss(pred.get(keys.ESTIMATE_POS), pred.get(keys.ESTIMATE_QUAT), steps.get(keys.OBJECT_POS),
                                  steps.get(keys.OBJECT_QUAT), pos_coeff=cfg.pos_coeff, quat_coeff=cfg.quat_coeff)
-                self.optimizer.zero_grad(set_to_none=True)
+                self.gradients.zero_()
                 loss.backward()
+                self.gradients.average_()  # several ranks: the mean of their gradients
                 grad = torch.nn.utils.clip_grad_norm_(self.estimator.parameters(), cfg.max_grad_norm)
                 self.optimizer.step()
                 for k, v in {"loss_pose": loss, "grad_norm": grad}.items():

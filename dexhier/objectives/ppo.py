@@ -21,6 +21,17 @@ With ``config.cuda_graph`` the minibatch step is captured once (``tensordict.nn.
 after one eager warm-up step) and replayed: the step is a few hundred small kernels whose
 launches from Python, not the GPU, set its time. Adam then runs with ``capturable=True``.
 
+Several ranks (``dexhier.distributed``, under torchrun): each rank updates on its own batch and
+the ranks stay in step. The gradients are averaged (one all-reduce of a flat buffer, captured
+with the rest of the step in its CUDA graph), the batch-wide advantage standardisation and the
+value statistics use the moments of every rank's batch, and the adaptive rate steps on the
+ranks' mean KL; the teacher's observation normaliser pools its rows likewise
+(``RunningObsNorm``). Every rank's minibatches have the same size, so an update on R ranks is
+the update of one process on the union of their batches, each of its minibatches the union of
+the ranks' (to float rounding). The minibatch-wide advantage standardisation
+(``advantage_norm_scope="minibatch"``) is refused with several ranks: it would standardise each
+rank's share alone.
+
 Metrics come back as 0-d tensors (no host sync); call ``float()`` only when logging.
 
 Example:
@@ -36,6 +47,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacem
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from dexhier import distributed
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
 from dexhier.objectives.ppo_config import PPOConfig
 from dexhier.objectives.ppo_loss import SyncFreeClipPPOLoss
@@ -87,6 +99,9 @@ class PPOLearner:
     def __init__(self, actor: TensorDictModuleBase, critic: TensorDictModuleBase, *, config: PPOConfig,
                  frames_per_batch: int, device: torch.device | str) -> None:
         config.check_batch(frames_per_batch)
+        if distributed.world_size() > 1 and config.normalize_advantage and config.advantage_norm_scope == "minibatch":
+            raise ValueError("ppo.advantage_norm_scope='minibatch' with several ranks would standardise each rank's "
+                             "share of a minibatch alone; use ppo.advantage_norm_scope=batch (pooled over the ranks)")
         self.config, self.device = config, torch.device(device)
         if config.cuda_graph and self.device.type != "cuda":
             raise ValueError(f"PPOConfig.cuda_graph needs a CUDA device, got {self.device}; set ppo.cuda_graph=false")
@@ -105,6 +120,7 @@ class PPOLearner:
                                                 lr_min=config.lr_min, lr_max=config.lr_max,
                                                 factor=config.kl_lr_factor)
                          if config.adaptive_kl else None)  # fmt: skip
+        self.gradients = distributed.AveragedGradients(self.optimizer, self.params)
         self.minibatches_per_epoch = frames_per_batch // config.minibatch_size
         self.buffer_keys = self._minibatch_keys()
         self.buffer = ReplayBuffer(
@@ -131,7 +147,11 @@ class PPOLearner:
         self.gae(batch)
         if self.config.normalize_advantage and self.config.advantage_norm_scope == "batch":
             adv = batch.get("advantage")
-            batch.set("advantage", (adv - adv.mean()) / adv.std().clamp_min(1e-8))
+            if distributed.world_size() > 1:  # over every rank's batch
+                mean, var, _ = distributed.pooled_mean_var(adv, unbiased=True)
+                batch.set("advantage", (adv - mean) / var.sqrt().clamp_min(1e-8))
+            else:
+                batch.set("advantage", (adv - adv.mean()) / adv.std().clamp_min(1e-8))
         if self.value_norm is not None:
             self.value_norm.update(batch.get("value_target"))
             batch.set(NORM_TARGET, self.value_norm.normalize(batch.get("value_target")))
@@ -154,7 +174,8 @@ class PPOLearner:
                 for k, v in row.items():
                     sums[k] = sums.get(k, 0.0) + v
             if self.schedule is not None:  # HORA adapts once per epoch, on the epoch's mean KL
-                self.schedule.step(epoch_kl / self.minibatches_per_epoch)
+                kl = epoch_kl / self.minibatches_per_epoch
+                self.schedule.step(distributed.all_reduce_mean_(kl) if distributed.world_size() > 1 else kl)
         metrics = {k: v / steps for k, v in sums.items()}
         metrics["lr"] = self.schedule.lr.clone() if self.schedule is not None else torch.tensor(self.config.lr)
         metrics["advantage_std"] = batch.get("advantage").std()
@@ -170,8 +191,9 @@ class PPOLearner:
         out = self.loss(minibatch)
         losses = {k: v for k, v in out.items() if isinstance(k, str) and k.startswith("loss_")}
         total = sum(losses.values())
-        self.optimizer.zero_grad(set_to_none=True)
+        self.gradients.zero_()
         total.backward()
+        self.gradients.average_()  # several ranks: the mean of their gradients (one all-reduce)
         grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.config.max_grad_norm)
         self.optimizer.step()
         row = {**{k: v.detach() for k, v in losses.items()}, "grad_norm": grad_norm.detach()}

@@ -12,12 +12,17 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
+from dexhier import distributed
+
 NORM_VALUE = "state_value_norm"
 NORM_TARGET = "value_target_norm"
 
 
 class RunningMeanStd(nn.Module):
     """Exponential running mean and variance of a scalar stream (buffers: checkpointed).
+
+    With several ranks (``dexhier.distributed``) each update takes the moments of every rank's
+    batch together, so the ranks keep the statistics of the union of their batches.
 
     Args:
         momentum: weight of each new batch (0 < m ≤ 1); the first batch sets the statistics.
@@ -34,8 +39,12 @@ class RunningMeanStd(nn.Module):
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
         m = torch.where(self.initialised, self.momentum, 1.0)  # Python scalars: no host-to-device copy
-        self.mean.lerp_(x.mean(), m)
-        self.var.lerp_(x.var(unbiased=False), m)
+        if distributed.world_size() > 1:  # every rank's batch: the ranks keep one set of statistics
+            mean, var, _ = distributed.pooled_mean_var(x)
+        else:
+            mean, var = x.mean(), x.var(unbiased=False)
+        self.mean.lerp_(mean, m)
+        self.var.lerp_(var, m)
         self.initialised.fill_(True)
 
     @property

@@ -32,6 +32,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -41,7 +42,18 @@ from dexhier.training import LoopConfig
 
 T = TypeVar("T")
 MISSING = "???"  # hydra's mark of a value the stage's presets must give
-HYDRA_RUN = {"run": {"dir": "${out_dir}"}}  # hydra writes its own files (.hydra/) into the run folder
+RANK0_ONLY = "dexhier_rank0_only"
+# hydra writes its own files (.hydra/, <script>.log) into the run folder: under torchrun, rank 0 alone
+HYDRA_RUN = {"run": {"dir": "${out_dir}"}, "output_subdir": f"${{{RANK0_ONLY}:.hydra,null}}",
+             "job_logging": {"handlers": {"file": {
+                 "filename": f"${{{RANK0_ONLY}:${{hydra.runtime.output_dir}}/${{hydra.job.name}}.log,{os.devnull}}}"}}}}
+
+
+def rank0_only(value: Any, elsewhere: Any) -> Any:
+    """``value`` on rank 0 (or without torchrun), ``elsewhere`` on the other ranks: the resolver
+    (``${dexhier_rank0_only:a,b}``) that keeps hydra's own files to rank 0. It reads torchrun's
+    ``RANK``, as hydra composes before the process group exists."""
+    return value if int(os.environ.get("RANK", "0")) == 0 else elsewhere
 
 
 def section(factory: Callable[[], Any], *, set_by: Mapping[str, str] | None = None,
@@ -141,7 +153,10 @@ def register(name: str, cls: type) -> None:
     """Store the defaults of ``cls`` (and the run folder of hydra's own files) as ``<name>_defaults``
     in hydra's ConfigStore, for the stage's ``config.yaml`` to list first."""
     from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
 
+    if not OmegaConf.has_resolver(RANK0_ONLY):
+        OmegaConf.register_new_resolver(RANK0_ONLY, rank0_only)
     ConfigStore.instance().store(name=f"{name}_defaults", node={**defaults_tree(cls), "hydra": HYDRA_RUN})
 
 
@@ -154,6 +169,7 @@ def default_of(cls: type, name: str) -> Any:
 # -- the run keys of a training stage ---------------------------------------------------------------------
 MATMUL_PRECISIONS = ("highest", "high", "medium")
 LOGGERS = ("auto", "wandb", "csv", "none")
+RANK_WORLDS = ("split", "each")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -178,9 +194,23 @@ class TrainStageConfig(LoopConfig):
     """W&B / CSV run name; None: the stage's name."""
     wandb_project: str = "dexhier"
     """The W&B project of the runs."""
+    rank_worlds: str = "split"
+    """Under torchrun (several ranks): "split", the ranks share ``env.num_worlds`` and every
+    learner's ``minibatch_size`` (each rank runs its share; the batch and the hyperparameters
+    mean what they mean on one device, and a checkpoint resumes on any number of ranks), or
+    "each", every rank runs ``env.num_worlds`` worlds and minibatches of ``minibatch_size``
+    (the batch grows with the ranks; a checkpoint resumes on as many ranks as wrote it)."""
+    dist_timeout_minutes: float = 30.0
+    """Under torchrun: how long a rank waits in a collective for the others before the job
+    stops with an error (a rank that hangs); it must cover rank 0's longest stretch alone
+    (writing a checkpoint, a video)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.rank_worlds not in RANK_WORLDS:
+            raise ValueError(f"rank_worlds={self.rank_worlds!r}; choose one of {RANK_WORLDS}")
+        if self.dist_timeout_minutes <= 0:
+            raise ValueError(f"dist_timeout_minutes must be > 0, got {self.dist_timeout_minutes}")
         if self.float32_matmul_precision not in MATMUL_PRECISIONS:
             raise ValueError(f"float32_matmul_precision={self.float32_matmul_precision!r}; choose one of "
                              f"{MATMUL_PRECISIONS}")

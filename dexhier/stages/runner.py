@@ -4,6 +4,12 @@ A :class:`Stage` pairs a stage's config dataclass (a :class:`~dexhier.stages.con
 with its builder, and registers the config's defaults with hydra (``<name>_defaults``, see
 :mod:`dexhier.stages.config`). :func:`run_stage` builds the typed config from the composed one,
 builds the stage and trains it.
+
+Under torchrun (``python -m torch.distributed.run --nproc-per-node R experiments/<script>.py …``)
+:func:`run_stage` joins the process group first (``dexhier.distributed.init``: gloo on the CPU,
+NCCL with one GPU per rank), gives each rank its share of the worlds and of the minibatches
+(:func:`rank_config`, ``rank_worlds``), and leaves the logger, the summary and every file of
+the run folder to rank 0. Without torchrun it is the single-process run.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from typing import Any
 
 import torch
 
+from dexhier import distributed
 from dexhier.envs import InHandConfig
 from dexhier.stages.config import TrainStageConfig, from_hydra, register
 from dexhier.training import StageParts, TrainResult, make_logger, train
@@ -74,30 +81,62 @@ def recorded_config(cfg: Any) -> dict:
     return tree
 
 
+def rank_config(config: TrainStageConfig, ranks: int) -> TrainStageConfig:
+    """The config one of ``ranks`` ranks trains with: with ``rank_worlds="split"`` its share of
+    ``env.num_worlds`` and of every section's ``minibatch_size``; otherwise ``config`` itself."""
+    if ranks == 1 or config.rank_worlds == "each":
+        return config
+    shares = {"env.num_worlds": config.env.num_worlds}
+    sections = [f.name for f in dataclasses.fields(config)
+                if dataclasses.is_dataclass(getattr(config, f.name)) and hasattr(getattr(config, f.name), "minibatch_size")]  # fmt: skip
+    shares.update({f"{name}.minibatch_size": getattr(config, name).minibatch_size for name in sections})
+    uneven = [f"{key}={value}" for key, value in shares.items() if value % ranks]
+    if uneven:
+        raise ValueError(f"rank_worlds=split shares {', '.join(shares)} between the {ranks} ranks, but "
+                         f"{', '.join(uneven)} is not a multiple of {ranks}: give multiples of {ranks}, or "
+                         "rank_worlds=each (every rank runs them all)")
+    changes = {name: dataclasses.replace(getattr(config, name), minibatch_size=getattr(config, name).minibatch_size // ranks)
+               for name in sections}  # fmt: skip
+    changes["env"] = dataclasses.replace(config.env, num_worlds=config.env.num_worlds // ranks)
+    return dataclasses.replace(config, **changes)
+
+
 def run_stage(cfg: Mapping | Any, stage: Stage) -> TrainResult:
     """Build the stage from the composed config ``cfg``, train it, write ``summary.json``;
-    returns the loop's result."""
+    returns the loop's result. Under torchrun every rank runs this (see the module docstring)."""
     quiet_warp()
     config = stage.config_from(cfg)
-    device = check_device(config.device)
+    device = distributed.init(str(check_device(config.device)), timeout_minutes=config.dist_timeout_minutes)
+    result = _train_stage(cfg, stage, rank_config(config, distributed.world_size()), device)
+    distributed.teardown()  # not after an error: the process ends, and torchrun stops the other ranks
+    return result
+
+
+def _train_stage(cfg: Mapping | Any, stage: Stage, config: TrainStageConfig, device: torch.device) -> TrainResult:
+    main = distributed.is_main()
     resolve_resume(config.resume, config.out_dir)  # a refused out_dir or a missing checkpoint fails before the build
     torch.set_float32_matmul_precision(config.float32_matmul_precision)
     torch.manual_seed(config.seed)
     parts = stage.build(config, device)
     record = recorded_config(cfg)
     out_dir = Path(config.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    logger = make_logger(config.logger, out_dir=out_dir, exp_name=config.run_name or config.stage,
-                         project=config.wandb_project, config=record)  # fmt: skip
+    logger = None
+    if main:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        logger = make_logger(config.logger, out_dir=out_dir, exp_name=config.run_name or config.stage,
+                             project=config.wandb_project, config=record)  # fmt: skip
     try:
         result = train(parts, config, config=record, logger=logger)
     finally:
         parts.env.close()
         if logger is not None and hasattr(logger, "experiment") and hasattr(logger.experiment, "finish"):
             logger.experiment.finish()
+    if not main:
+        return result
     last = result.curve[-1] if result.curve else {}
     summary = {"stage": config.stage, "iterations": result.iterations, "frames": result.frames,
-               "stopped_early": result.stopped_early, "checkpoint": str(result.checkpoint), "last": last}
+               "stopped_early": result.stopped_early, "checkpoint": str(result.checkpoint), "last": last,
+               "ranks": distributed.world_size()}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if not result.curve:
         warnings.warn("no iteration was logged (total_frames < one batch?)", stacklevel=2)

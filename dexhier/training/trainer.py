@@ -16,6 +16,17 @@ which shows as a saw-tooth in episode length and reward. ``exact_resume=False`` 
 collector (and the worlds' episodes) running for the whole run and still checkpoints every
 ``checkpoint_every`` iterations; resuming such a checkpoint restarts the env there (with a
 warning), so the resumed run is close to, not identical with, an uninterrupted one.
+
+Several ranks (torchrun, ``dexhier.distributed``). Each rank runs its own env and collector and
+the learners average their gradients, so a batch, the frame counts and ``total_frames`` are
+those of all ranks together. Each rank seeds its segments with its own
+``rank_seed(segment_seed(...))`` (rank 0's is a single process's). At the start every rank
+takes rank 0's networks (or loads the same checkpoint) and checks that it holds rank 0's
+state. Rank 0 alone shows progress, logs, films and writes the checkpoints, the curve and the
+config; the logged metrics are the means over the ranks (``mean_over_ranks``), so a diverged
+update stops every rank at once, and rank 0's clock decides the wall-clock stop for all. A
+checkpoint records the ranks that wrote it; it resumes on any number of ranks whose batch has
+the same frames (the refusal says why otherwise), and exactly only on as many ranks as wrote it.
 """
 
 from __future__ import annotations
@@ -40,7 +51,9 @@ from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
+from dexhier import distributed
 from dexhier.training.checkpoint import (
+    LATEST,
     config_differences,
     git_revision,
     load_checkpoint,
@@ -130,7 +143,12 @@ class LoopConfig:
     """Control steps per video."""
     crash_after_iteration: int | None = None
     """Testing aid: hard-exit (``os._exit``, like a kill) right after this iteration, without
-    a final checkpoint."""
+    a final checkpoint; with several ranks only the last rank exits, and the others stop as
+    after a killed rank."""
+    check_ranks: bool = False
+    """With several ranks, check after every update that every rank holds rank 0's networks
+    and learner state bit for bit (a broadcast of every tensor; a debugging aid). Without
+    torchrun it does nothing."""
     exact_resume: bool = True
     """Reset the env at every segment so a resumed run equals an uninterrupted one (see the
     module docstring); False runs the episodes through."""
@@ -150,11 +168,13 @@ class LoopConfig:
 
 @dataclass(frozen=True)
 class _Run:
-    """A loop config with what the loop derives for it: the batch size and the recorded config."""
+    """A loop config with what the loop derives for it: the batch size (``frames_per_batch``
+    over all ranks, ``rank_frames`` on this one) and the recorded config."""
 
     loop: LoopConfig
     frames_per_batch: int
     config: dict
+    rank_frames: int = 0
 
     @property
     def iterations(self) -> int:
@@ -180,7 +200,38 @@ def _state(parts: StageParts, run: _Run, iteration: int, curve: list[dict], exac
         "iteration": iteration, "frames": iteration * run.frames_per_batch, "exact_resume": exact,
         "learner": parts.learner.state_dict(), "modules": {k: m.state_dict() for k, m in parts.modules.items()},
         "curve": curve, "config": run.config, "git": git_revision(), "extra": parts.extra,
+        "world_size": distributed.world_size(),
     }  # fmt: skip
+
+
+def _state_tensors(parts: StageParts) -> dict[str, torch.Tensor]:
+    """Every tensor of the modules' and the learner's state, by a dotted name (the same on every rank)."""
+    found: dict[str, torch.Tensor] = {}
+
+    def walk(node, name: str) -> None:
+        if isinstance(node, torch.Tensor):
+            found[name] = node
+        elif isinstance(node, dict):
+            for key, value in node.items():
+                walk(value, f"{name}.{key}")
+        elif isinstance(node, list | tuple):
+            for i, value in enumerate(node):
+                walk(value, f"{name}.{i}")
+
+    walk({k: m.state_dict() for k, m in parts.modules.items()}, "modules")
+    walk(parts.learner.state_dict(), "learner")
+    return found
+
+
+def _start_in_step(parts: StageParts, *, resumed: bool) -> None:
+    """Several ranks: a fresh run takes rank 0's networks and learner state (each rank drew its
+    own initialisation); a resumed one loaded the same checkpoint. Either way, check that every
+    rank now holds rank 0's state."""
+    if distributed.world_size() == 1:
+        return
+    if not resumed:  # the state dicts' tensors share the modules' storage: the broadcast lands in them
+        distributed.broadcast_tensors_(_state_tensors(parts).values())
+    distributed.check_same(_state_tensors(parts), what="at the start")
 
 
 def write_curve(curve: list[dict], out_dir: str | Path) -> None:
@@ -197,9 +248,11 @@ def write_curve(curve: list[dict], out_dir: str | Path) -> None:
 def _save(parts: StageParts, run: _Run, iteration: int, curve: list[dict], *, exact: bool,
           metrics: dict, last: Path | None) -> Path:
     """Checkpoint at ``iteration`` and the curve files; returns the checkpoint's path. Refuses
-    (:func:`_refuse_divergence`) when the iteration's ``metrics`` show a diverged update, so
-    ``last`` (the previous checkpoint) stays the newest."""
-    _refuse_divergence(metrics, iteration, last)
+    (:func:`_refuse_divergence`) when the iteration's ``metrics`` (means over the ranks) show a
+    diverged update, so ``last`` (the previous checkpoint) stays the newest. Only rank 0 writes."""
+    _refuse_divergence(distributed.mean_over_ranks(metrics), iteration, last)
+    if not distributed.is_main():
+        return Path(run.loop.out_dir) / LATEST
     checkpoint = save_checkpoint(_state(parts, run, iteration, curve, exact=exact), run.loop.out_dir,
                                  iteration=iteration, keep_every=run.loop.keep_checkpoints)  # fmt: skip
     write_curve(curve, run.loop.out_dir)
@@ -209,7 +262,7 @@ def _save(parts: StageParts, run: _Run, iteration: int, curve: list[dict], *, ex
 # Options a resumed run may change: they steer the run (how long, where to log), not its result.
 RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes", "logger", "progress", "log_every",
                               "run_name", "wandb_project", "crash_after_iteration", "keep_checkpoints",
-                              "video_every", "video_steps"})
+                              "video_every", "video_steps", "check_ranks", "dist_timeout_minutes"})
 
 
 def _changed_options(state: dict, run: _Run, *, added: bool = True) -> list[str]:
@@ -246,11 +299,34 @@ def _resume(parts: StageParts, run: _Run) -> tuple[int, list[dict], Path | None]
             f"(checkpoint -> now): {'; '.join(changed)}. Only {', '.join(sorted(RUN_CONTROL_KEYS))} may "
             "change on resume; to change the others, start a new run in another out_dir."
         )
+    _check_ranks_of(state, run, path)
     if not state.get("exact_resume", True):
         warnings.warn(f"{path} was written mid-segment (wall-clock stop): the resumed run restarts the env there "
                       "and will not match an uninterrupted run bit for bit", stacklevel=2)
-    print(f"[dexhier] resumed from {path} at iteration {state['iteration']}")
+    if distributed.is_main():
+        print(f"[dexhier] resumed from {path} at iteration {state['iteration']}")
     return int(state["iteration"]), list(state.get("curve", [])), Path(path)
+
+
+def _check_ranks_of(state: dict, run: _Run, path) -> None:
+    """Refuse a checkpoint whose batch (over all its ranks) had other frames than this run's: its
+    iterations and frame counts would not line up. Warn when it was written by another number of
+    ranks with the same batch: the run goes on from it, but the ranks' worlds are split and
+    seeded otherwise than in the run that wrote it."""
+    iteration, ranks, now = int(state["iteration"]), int(state.get("world_size", 1)), distributed.world_size()
+    if iteration > 0 and "frames" in state:
+        theirs = int(state["frames"]) // iteration
+        if theirs != run.frames_per_batch:
+            raise ValueError(
+                f"cannot resume from {path} on {now} rank(s): it was written by {ranks} rank(s) whose batch held "
+                f"{theirs} frames (worlds x horizon over all ranks), and this run's holds {run.frames_per_batch}, "
+                "so its iterations and frame counts would not line up. A run whose every rank runs num_worlds worlds "
+                f"(rank_worlds=each) resumes on {ranks} rank(s); one whose ranks share num_worlds "
+                "(rank_worlds=split) resumes on any number of ranks.")
+    if ranks != now:
+        warnings.warn(f"{path} was written by {ranks} rank(s) and resumes on {now}: the training goes on from it, but "
+                      "the worlds are split and seeded otherwise, so it will not match a run that kept "
+                      f"{ranks} rank(s)", stacklevel=3)
 
 
 def stage_collector(parts: StageParts, *, frames_per_batch: int, total_frames: int,
@@ -328,31 +404,40 @@ def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, lo
             checkpoint's (only the keys of ``RUN_CONTROL_KEYS`` may differ).
         logger: a TorchRL logger (``run_logging.make_logger``) or None.
     """
-    run = _Run(loop, frames_per_batch=parts.env.batch_size.numel() * loop.horizon, config=dict(config or {}))
+    main, ranks = distributed.is_main(), distributed.world_size()
+    rank_frames = parts.env.batch_size.numel() * loop.horizon
+    run = _Run(loop, frames_per_batch=rank_frames * ranks, config=dict(config or {}), rank_frames=rank_frames)
     if loop.total_frames < run.frames_per_batch:
         raise ValueError(f"total_frames ({loop.total_frames}) is less than one batch of {run.frames_per_batch} "
-                         "frames (worlds x horizon)")
-    remove_stale_temporaries(loop.out_dir)  # left by a run killed while writing a checkpoint
+                         "frames (worlds x horizon" + (f" x {ranks} ranks)" if ranks > 1 else ")"))
+    if main:
+        remove_stale_temporaries(loop.out_dir)  # left by a run killed while writing a checkpoint
     start, curve, checkpoint = _resume(parts, run)
+    _start_in_step(parts, resumed=checkpoint is not None)
     trim_csv_logs(logger, after_step=start * run.frames_per_batch)
-    if run.config:  # only now: a failed resume must not overwrite the run's recorded config
+    if run.config and main:  # only now: a failed resume must not overwrite the run's recorded config
         Path(loop.out_dir).mkdir(parents=True, exist_ok=True)
         (Path(loop.out_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(run.config)))
     frames_per_batch = run.frames_per_batch
     total, it, t_start = run.iterations, start, time.perf_counter()
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
-    bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not loop.progress)
+
+    def budget_spent() -> bool:  # rank 0's clock decides for every rank
+        return budget_s is not None and distributed.rank0_decides(time.perf_counter() - t_start > budget_s)
+
+    bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not (loop.progress and main))
     stopped, metrics = False, {}
-    video = RolloutVideo(parts, steps=loop.video_steps) if loop.video_every and logger is not None else None
+    video = RolloutVideo(parts, steps=loop.video_steps) if loop.video_every and logger is not None and main else None
+    crash_here = distributed.rank() == ranks - 1
     try:
         while it < total and not stopped:
             # this collector's last iteration: the next checkpoint boundary, or the run's end
             seg_end = min((it // loop.checkpoint_every + 1) * loop.checkpoint_every, total) if loop.exact_resume else total
-            seed = segment_seed(loop.seed, it)
+            seed = distributed.rank_seed(segment_seed(loop.seed, it))
             torch.manual_seed(seed)
             parts.env.set_seed(seed)
-            collector = stage_collector(parts, frames_per_batch=frames_per_batch,
-                                        total_frames=(seg_end - it) * frames_per_batch,
+            collector = stage_collector(parts, frames_per_batch=rank_frames,
+                                        total_frames=(seg_end - it) * rank_frames,
                                         exploration=loop.exploration)  # fmt: skip
             clock = PhaseClock(parts.env.device)
             # frames/s over the iterations since the last log point (the GPU was idle at its start)
@@ -364,26 +449,29 @@ def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, lo
                     metrics = {**parts.metrics(batch), **parts.learner.update(batch)}
                     it += 1
                     bar.update(1)
+                    if loop.check_ranks:
+                        distributed.check_same(_state_tensors(parts), what=f"after the update of iteration {it}")
                     if it % loop.log_every == 0 or it == seg_end:
                         now = clock.stop()  # waits for the GPU
                         collect_s, update_s = clock.phases(t_collect, t_update, now)
                         fps = (it - it_window) * frames_per_batch / max(now - t_window, 1e-9)
+                        logged = distributed.mean_over_ranks(metrics)
                         row = _log_row(it, frames_per_batch, {"time_s": now - t_start, "collect_s": collect_s,
-                                       "update_s": update_s, "frames_per_s": fps}, metrics)  # fmt: skip
+                                       "update_s": update_s, "frames_per_s": fps}, logged)  # fmt: skip
                         curve.append(row)
                         bar.set_postfix(reward=f"{row['reward']:.3g}", fps=f"{fps:.0f}")
                         if logger is not None:
                             logger.log_metrics({k: v for k, v in row.items() if v is not None}, step=row["frames"])
-                        _refuse_divergence(metrics, it, checkpoint)  # after logging the diverged row
+                        _refuse_divergence(logged, it, checkpoint)  # after logging the diverged row
                         if video is not None and it % loop.video_every == 0:
                             video.log(logger, step=row["frames"])
                         t_window, it_window = None, it
                     del batch  # free it before the collector writes and clones the next one
                     if it % loop.checkpoint_every == 0 and it < seg_end:  # mid-collector checkpoint
                         checkpoint = _save(parts, run, it, curve, exact=False, metrics=metrics, last=checkpoint)
-                    if loop.crash_after_iteration is not None and it == loop.crash_after_iteration:
+                    if loop.crash_after_iteration is not None and it == loop.crash_after_iteration and crash_here:
                         os._exit(137)  # the test of resume: die like a killed process
-                    if budget_s is not None and time.perf_counter() - t_start > budget_s and it < seg_end:
+                    if it < seg_end and budget_spent():
                         stopped = True
                         break
                     t_collect = clock.start()
@@ -392,11 +480,11 @@ def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, lo
                 collector.shutdown(close_env=False)
             checkpoint = _save(parts, run, it, curve, exact=loop.exact_resume and not stopped, metrics=metrics,
                                last=checkpoint)  # fmt: skip
-            if budget_s is not None and time.perf_counter() - t_start > budget_s and it < total:
+            if it < total and budget_spent():
                 stopped = True
     finally:
         bar.close()
-    if stopped:
+    if stopped and main:
         print(f"[dexhier] wall-clock budget of {loop.max_minutes} min spent at iteration {it}/{total}; "
               f"checkpoint {checkpoint}")
     return TrainResult(iterations=it, frames=it * frames_per_batch, curve=curve, checkpoint=checkpoint,
