@@ -82,11 +82,15 @@ def init(device: str, *, timeout_minutes: float) -> torch.device:
         raise ValueError(f"the collective timeout must be > 0 minutes, got {timeout_minutes}")
     missing = [v for v in LAUNCH_VARIABLES if v not in os.environ]
     if missing:
-        raise RuntimeError(f"WORLD_SIZE is set but {', '.join(missing)} not: start the job with torchrun")
+        raise RuntimeError(
+            f"WORLD_SIZE is set but {', '.join(missing)} not: start the job with torchrun"
+        )
     world, local = int(os.environ["WORLD_SIZE"]), int(os.environ["LOCAL_RANK"])
     if dev.type == "cuda":
         if dev.index is not None and world > 1:
-            raise ValueError(f"device={device!r} with {world} ranks: each rank takes cuda:LOCAL_RANK; use device=cuda")
+            raise ValueError(
+                f"device={device!r} with {world} ranks: each rank takes cuda:LOCAL_RANK; use device=cuda"
+            )
         if not torch.cuda.is_available() or local >= torch.cuda.device_count():
             raise RuntimeError(f"the rank with LOCAL_RANK={local} needs a CUDA device of that index; "
                                f"{torch.cuda.device_count()} visible")  # fmt: skip
@@ -97,7 +101,9 @@ def init(device: str, *, timeout_minutes: float) -> torch.device:
     backend = "nccl" if dev.type == "cuda" else "gloo"
     if initialised():
         if dist.get_backend() != backend:
-            raise RuntimeError(f"the process group runs {dist.get_backend()}, but device={device!r} needs {backend}")
+            raise RuntimeError(
+                f"the process group runs {dist.get_backend()}, but device={device!r} needs {backend}"
+            )
         return dev
     timeout = datetime.timedelta(minutes=timeout_minutes)
     dist.init_process_group(backend, timeout=timeout)
@@ -124,7 +130,11 @@ def rank_seed(seed: int) -> int:
 
 def _comm_device() -> torch.device:
     """Where the tensors of the scalar collectives live: NCCL reduces CUDA tensors, gloo CPU ones."""
-    return torch.device("cuda", torch.cuda.current_device()) if dist.get_backend() == "nccl" else torch.device("cpu")
+    return (
+        torch.device("cuda", torch.cuda.current_device())
+        if dist.get_backend() == "nccl"
+        else torch.device("cpu")
+    )
 
 
 def all_reduce_sum_(tensor: torch.Tensor) -> torch.Tensor:
@@ -178,8 +188,8 @@ def pooled_mean_var(x: torch.Tensor, *, dim: int | None = None,
     count = torch.full((1,), float(n), dtype=torch.float64, device=x.device)
     packed = all_reduce_sum_(torch.cat([count, sums.reshape(-1), squares.reshape(-1)]))
     count, width = packed[0], sums.numel()
-    mean = packed[1:1 + width] / count
-    var = (packed[1 + width:] / count - mean.square()).clamp_min(0.0)
+    mean = packed[1 : 1 + width] / count
+    var = (packed[1 + width :] / count - mean.square()).clamp_min(0.0)
     if unbiased:
         var = var * count / (count - 1).clamp_min(1.0)
     shape = sums.shape
@@ -203,11 +213,15 @@ class FlatGradients:
             raise ValueError("FlatGradients needs at least one parameter")
         kinds = {(p.dtype, p.device) for p in params}
         if len(kinds) != 1:
-            raise ValueError(f"FlatGradients needs parameters of one dtype on one device, got {sorted(map(str, kinds))}")
-        self.flat = torch.zeros(sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device)
+            raise ValueError(
+                f"FlatGradients needs parameters of one dtype on one device, got {sorted(map(str, kinds))}"
+            )
+        self.flat = torch.zeros(
+            sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device
+        )
         offset = 0
         for p in params:
-            p.grad = self.flat[offset:offset + p.numel()].view_as(p)
+            p.grad = self.flat[offset : offset + p.numel()].view_as(p)
             offset += p.numel()
 
     def zero_(self) -> None:
@@ -231,7 +245,9 @@ class AveragedGradients:
     gradient.
     """
 
-    def __init__(self, optimizer: torch.optim.Optimizer, params: Iterable[torch.nn.Parameter]) -> None:
+    def __init__(
+        self, optimizer: torch.optim.Optimizer, params: Iterable[torch.nn.Parameter]
+    ) -> None:
         self.optimizer = optimizer
         trained = [p for p in params if p.requires_grad]
         self.flat = FlatGradients(trained) if world_size() > 1 else None
@@ -258,9 +274,13 @@ def mean_over_ranks(metrics: Mapping[str, torch.Tensor | float]) -> dict[str, to
         return dict(metrics)
     names = sorted(metrics)
     device = _comm_device()
-    values = torch.stack([torch.as_tensor(metrics[k]).detach().reshape(()).to(device, torch.float64) for k in names])
+    values = torch.stack(
+        [torch.as_tensor(metrics[k]).detach().reshape(()).to(device, torch.float64) for k in names]
+    )
     finite = torch.isfinite(values)
-    packed = all_reduce_sum_(torch.cat([torch.where(finite, values, 0.0), finite.double(), (~finite).double()]))
+    packed = all_reduce_sum_(
+        torch.cat([torch.where(finite, values, 0.0), finite.double(), (~finite).double()])
+    )
     sums, counts, bad = packed.cpu().split(len(names))
     means = torch.where(counts > 0, sums / counts.clamp_min(1.0), math.nan)
     out = {}
@@ -307,4 +327,6 @@ def check_same(tensors: Mapping[str, torch.Tensor], *, what: str) -> None:
     count = all_reduce_sum_(torch.tensor([float(len(differ))], device=_comm_device()))
     if count.item() > 0:
         mine = f"; on rank {rank()}: {', '.join(differ[:5])}" if differ else ""
-        raise RuntimeError(f"ranks diverged ({what}): {int(count.item())} tensor(s) differ from rank 0's{mine}")
+        raise RuntimeError(
+            f"ranks diverged ({what}): {int(count.item())} tensor(s) differ from rank 0's{mine}"
+        )

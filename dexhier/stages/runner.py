@@ -92,8 +92,8 @@ def rank_config(config: TrainStageConfig, ranks: int) -> TrainStageConfig:
     shares.update({f"{name}.minibatch_size": getattr(config, name).minibatch_size for name in sections})
     uneven = [f"{key}={value}" for key, value in shares.items() if value % ranks]
     if uneven:
-        raise ValueError(f"rank_worlds=split shares {', '.join(shares)} between the {ranks} ranks, but "
-                         f"{', '.join(uneven)} is not a multiple of {ranks}: give multiples of {ranks}, or "
+        raise ValueError(f"rank_worlds=split shares {', '.join(shares)} among the {ranks} ranks, so each must be a "
+                         f"multiple of {ranks}; not so: {', '.join(uneven)}. Give multiples of {ranks}, or "
                          "rank_worlds=each (every rank runs them all)")
     changes = {name: dataclasses.replace(getattr(config, name), minibatch_size=getattr(config, name).minibatch_size // ranks)
                for name in sections}  # fmt: skip
