@@ -10,21 +10,35 @@ move, as under a policy, so train time minus this is the policy's and the update
 Train: the stage's ``train`` loop (Collector + learner update) for ``--iterations``. The
 planner row runs the full pipeline: student skill (depth when the env renders it), planner,
 PPO update. Writes ``benchmarks/results/train_throughput/train_throughput-<card>-<date>.json``.
+
+Several GPUs: ``--nproc 1 2 4 8`` runs the training part once per rank count under torchrun
+(``python -m torch.distributed.run --standalone``), every rank with ``--num-worlds`` worlds and
+minibatches of ``--minibatch`` (``rank_worlds=each``), and writes one row per (stage, ranks):
+train frames/s of all ranks and per rank (GPU), and the scaling efficiency, frames/s per rank
+against the one-rank row of the same call (``--nproc`` must then include 1), into
+``train_throughput-<card>-<date>-ranks.json``:
+
+    python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --nproc 1 2 4 8
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 import torch
 from hydra import compose, initialize_config_dir
 from torchrl.envs.utils import set_exploration_type
 
+from dexhier import distributed
 from dexhier.benchmarks.common import REPO, print_table, results_dir, time_per_call, write_result
 from dexhier.stages import STAGES as STAGE_SCRIPTS
 from dexhier.stages.runner import quiet_warp
@@ -171,14 +185,84 @@ def measure(stage: str, args) -> dict:
             "update_s": statistics.median(r["update_s"] for r in timed)}
 
 
+def measure_rank(stage: str, args) -> dict:
+    """The training loop of ``stage`` on this rank of a torchrun job (every rank with
+    ``args.num_worlds`` worlds); frames/s of all ranks, from rank 0's clock."""
+    cfg = stage_config(stage, args)
+    torch.set_float32_matmul_precision(cfg.float32_matmul_precision)
+    parts = STAGES[stage].build(cfg, distributed.init(args.device, timeout_minutes=cfg.dist_timeout_minutes))
+    ranks = distributed.world_size()
+    frames = args.num_worlds * args.horizon * ranks
+    with tempfile.TemporaryDirectory() as tmp:
+        loop = dataclasses.replace(cfg, out_dir=tmp, total_frames=frames * (args.iterations + 1),
+                                   checkpoint_every=args.iterations + 1)  # fmt: skip
+        result = train(parts, loop)  # the first iteration is warm-up (compilation, buffers)
+    parts.env.close()
+    first, last = result.curve[0], result.curve[-1]
+    fps = (last["frames"] - first["frames"]) / max(last["time_s"] - first["time_s"], 1e-9)
+    timed = result.curve[1:] or result.curve
+    return {"stage": stage, "ranks": ranks, "num_worlds_per_rank": args.num_worlds,
+            "ppo_cuda_graph": bool(cfg.ppo.cuda_graph), "overrides": list(args.override),
+            "train_frames_per_s": fps, "train_frames_per_s_per_rank": fps / ranks,
+            "collect_s": statistics.median(r["collect_s"] for r in timed),
+            "update_s": statistics.median(r["update_s"] for r in timed)}  # fmt: skip
+
+
+def without_option(argv: list[str], option: str) -> list[str]:
+    """``argv`` without ``option`` and the values that follow it."""
+    out, skipping = [], False
+    for token in argv:
+        if token == option or token.startswith(option + "="):
+            skipping = token == option
+            continue
+        if skipping and not token.startswith("--"):
+            continue
+        skipping = False
+        out.append(token)
+    return out
+
+
+def scaling_rows(args, argv: list[str]) -> list[dict]:
+    """One torchrun job per rank count of ``args.nproc``; its rows with the scaling efficiency."""
+    if 1 not in args.nproc:
+        raise SystemExit("--nproc must include 1: the scaling efficiency is per rank against one rank")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sorted(set(args.nproc)):
+            out = Path(tmp) / f"rows-{n}.json"
+            cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(n), "-m",
+                   __name__, *without_option(argv, "--nproc"), "--rank-rows", str(out)]  # fmt: skip
+            subprocess.run(cmd, check=True, cwd=REPO)
+            rows += json.loads(out.read_text())
+    single = {r["stage"]: r["train_frames_per_s"] for r in rows if r["ranks"] == 1}
+    for r in rows:
+        r["scaling_efficiency"] = r["train_frames_per_s_per_rank"] / single[r["stage"]]
+    return rows
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_stage_args(p)
     p.add_argument("--iterations", type=int, default=5)
     p.add_argument("--env-steps", type=int, default=50)
     p.add_argument("--stages", nargs="+", default=list(STAGES), choices=list(STAGES))
+    p.add_argument("--nproc", type=int, nargs="+", default=None,
+                   help="rank counts (torchrun, one device each): rows per (stage, ranks) with the scaling "
+                        "efficiency against 1 rank, which must be among them")  # fmt: skip
+    p.add_argument("--rank-rows", default=None, help=argparse.SUPPRESS)  # a torchrun worker of --nproc: its rows
     args = parse_stage_args(p)
     quiet_warp()
+    if args.rank_rows:
+        rows = [measure_rank(stage, args) for stage in args.stages]
+        if distributed.is_main():
+            Path(args.rank_rows).write_text(json.dumps(rows))
+        distributed.teardown()
+        return
+    if args.nproc:
+        rows = scaling_rows(args, sys.argv[1:])
+        print_table(rows)
+        print(write_result("train_throughput", args.device, rows, args.out, tag="ranks"))
+        return
     rows = [measure(stage, args) for stage in args.stages]
     print_table(rows)
     print(write_result("train_throughput", args.device, rows, args.out))

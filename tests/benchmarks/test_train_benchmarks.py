@@ -38,6 +38,24 @@ def test_train_throughput_and_update_profile_write_results(tmp_path):
     assert doc["minibatch_steps"] >= 1 and doc["ms_per_minibatch_step"] > 0 and doc["by_host_time"]
 
 
+def test_train_throughput_over_ranks_writes_a_row_per_stage_and_rank_count(tmp_path):
+    _run("train_throughput.py", "--iterations", "1", "--stages", "teacher", "--nproc", "1", "2", "--out", str(tmp_path))
+    (result,) = tmp_path.glob("train_throughput-*-ranks.json")
+    rows = json.loads(result.read_text())["rows"]
+    assert [(r["stage"], r["ranks"], r["num_worlds_per_rank"]) for r in rows] == [("teacher", 1, 4), ("teacher", 2, 4)]
+    for r in rows:
+        assert r["train_frames_per_s"] == pytest.approx(r["ranks"] * r["train_frames_per_s_per_rank"])
+        assert r["scaling_efficiency"] > 0 and r["collect_s"] > 0 and r["update_s"] > 0
+    assert rows[0]["scaling_efficiency"] == 1.0
+
+
+def test_the_rank_jobs_get_the_arguments_without_nproc():
+    from dexhier.benchmarks.train_throughput import without_option
+
+    argv = ["--device", "cpu", "--nproc", "1", "2", "--stages", "teacher", "--nproc=4"]
+    assert without_option(argv, "--nproc") == ["--device", "cpu", "--stages", "teacher"]
+
+
 def test_sync_audit_writes_a_row_per_phase(tmp_path):
     _run("sync_audit.py", "--stage", "teacher", "--steps", "2", "--out", str(tmp_path))
     (result,) = tmp_path.glob("sync_audit-*-teacher.json")
