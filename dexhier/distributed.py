@@ -291,12 +291,16 @@ def mean_over_ranks(metrics: Mapping[str, torch.Tensor | float]) -> dict[str, to
 
 
 def _broadcast_(tensor: torch.Tensor) -> None:
-    if tensor.dtype == torch.bool:  # not every backend broadcasts bool
-        carrier = tensor.to(torch.uint8)
-        dist.broadcast(carrier, src=0)
-        tensor.copy_(carrier.bool())
-    else:
+    """Rank 0's ``tensor`` in place, through a carrier where the backend cannot take it as it is:
+    bool (not every backend broadcasts it) and, under NCCL, a CPU tensor (e.g. an optimizer's
+    step count)."""
+    device = _comm_device()
+    if tensor.dtype != torch.bool and tensor.device == device:
         dist.broadcast(tensor, src=0)
+        return
+    carrier = tensor.to(device, torch.uint8 if tensor.dtype == torch.bool else tensor.dtype)
+    dist.broadcast(carrier, src=0)
+    tensor.copy_(carrier.to(tensor.device, tensor.dtype))
 
 
 def broadcast_tensors_(tensors: Iterable[torch.Tensor]) -> None:
