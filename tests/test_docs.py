@@ -17,7 +17,7 @@ import dexhier.training
 
 PACKAGES = (dexhier.modules, dexhier.objectives, dexhier.training, dexhier.stages, dexhier.evaluation)
 MODULES = [f"{pkg.__name__}.{m.name}" for pkg in PACKAGES for m in pkgutil.iter_modules(pkg.__path__)] + [
-    "dexhier.stages", "dexhier.envs.auto_reset", "dexhier.keys", "dexhier.rotations", "dexhier.axes", "dexhier.config"]
+    "dexhier.stages", "dexhier.envs.auto_reset", "dexhier.envs.decomposition", "dexhier.keys", "dexhier.rotations", "dexhier.axes", "dexhier.config"]
 
 
 @pytest.mark.parametrize("name", MODULES)
