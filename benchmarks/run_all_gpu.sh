@@ -8,8 +8,9 @@
 # candidate grouping; the planner in float32; the teacher; the planner's sync audit; depth at
 # 16,384 x 64) and `levers` (the planner as configured and on the cheapest contacts, their hold
 # rates, the planner in float32). `campaign` and `leg` train the teacher of record in legs
-# (dexhier.training.legs), the first after the round objects' physics check; keep LEG_MINUTES two
-# minutes under STEP_TIMEOUT (start-up and the final checkpoint come on top of the budget).
+# (dexhier.training.legs), the first followed by the round objects' physics check; keep LEG_MINUTES
+# two minutes under STEP_TIMEOUT (start-up and the final checkpoint come on top of the budget).
+# `checks` runs what the CPU suite cannot: the GPU tests, one NCCL rank, the depth benchmark.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
 # the groups. DEXHIER_GIT_REV=<rev> names the revision where the tree has no .git.
@@ -72,14 +73,20 @@ for g in $groups; do
       run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default no_multiccd_no_self_collision ungrouped_candidates --hold-sample 8 --tag hold --out "$out"
       run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32" ;;
     campaign)
-      # a lease's first call: the round objects' collision primitives against their hulls (speed
-      # and hold), then a leg of the teacher of record (LEG_MINUTES, default 5) into $out/skill_teacher
-      run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects --hold-sample 100 --tag round --out "$out"
-      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "${LEG_MINUTES:-5}" --work /root/runs/skill_teacher --export "$out/skill_teacher" ;;
+      # a lease's first call: a leg of the teacher of record (LEG_MINUTES, default 5) into
+      # $out/skill_teacher, then the round objects' collision primitives against their hulls (speed and hold)
+      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "${LEG_MINUTES:-5}" --work /root/runs/skill_teacher --export "$out/skill_teacher"
+      run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects --hold-sample 16 --tag round --out "$out" ;;
+    checks)
+      # what no CPU test covers: the GPU tests, one NCCL rank of the teacher under torchrun, the
+      # depth renderer after the pinhole fix
+      run gpu_tests python -m pytest -q -m gpu tests
+      run nccl_1rank python -m torch.distributed.run --standalone --nproc-per-node 1 experiments/train_skill_teacher.py preset=full max_minutes=1 logger=csv progress=false out_dir=/root/runs/nccl_1rank
+      run depth_holes python benchmarks/depth_throughput.py --device cuda --fast-math --skip-mujoco --tag holes --out "$out" ;;
     leg)
       # one more leg of the teacher of record (LEG_MINUTES, default 8)
       run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "${LEG_MINUTES:-8}" --work /root/runs/skill_teacher --export "$out/skill_teacher" ;;
-    *) echo "unknown group $g (tests env depth train profile targets levers campaign leg)"; exit 2 ;;
+    *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg)"; exit 2 ;;
   esac
 done
 if [ ${#rc[@]} -eq 0 ]; then echo "no step ran: STEPS=\"${STEPS:-}\" names none of the groups' steps ($groups)"; exit 2; fi
