@@ -190,3 +190,27 @@ def test_a_null_checkpoint_skips_its_skill_and_none_left_raises():
     slots = {"teacher": TeacherSource(), "student": StudentSource()}
     with pytest.raises(ValueError, match="no skill to evaluate"):
         load_skills(slots, device=torch.device("cpu"))
+
+
+def test_the_demo_preset_evaluates_the_teacher_of_record_alone_on_the_cpu(tmp_path, monkeypatch):
+    """``preset=demo`` (what a fresh install runs to see the shipped skill): the teacher is loaded by
+    its record name, the student is skipped, one training and one held-out object."""
+    from dexhier.training.legs import main as leg_main
+
+    cfg = typed("evaluate_skill", "preset=demo")
+    assert cfg.device == "cpu" and cfg.teacher.checkpoint == "teacher" and cfg.student.checkpoint is None
+    assert not cfg.teacher.allow_untrained and not cfg.student.allow_untrained
+    sets = object_sets(list(cfg.object_sets), list(cfg.objects))
+    assert all(len(objects) == 1 for objects in sets.values()) and len(sets) == 2
+    monkeypatch.setenv("DEXHIER_CHECKPOINTS", str(tmp_path / "records"))
+    leg_main(["skill_teacher", "--minutes", "1", "--preset", "smoke", "--work", str(tmp_path / "leg")])
+    out = tmp_path / "demo"
+    run_evaluate_skill(_compose("preset=demo", f"out_dir={out}", "progress=false", "plots=false", "axes=[4]",
+                                f"episode_length={STEPS}", f"video.steps={VIDEO_STEPS}", "video.width=64",
+                                "video.height=48", f"video.enabled={has_gl()}"))  # fmt: skip
+    with open(out / "skill.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert {(r["skill"], r["split"], r["object"]) for r in rows} == {
+        ("teacher", "train", "cylinder_square"), ("teacher", "held-out", "lemon")}
+    if has_gl():
+        assert sorted(p.name for p in out.glob("skill_teacher_*"))[0].startswith("skill_teacher_+z")
