@@ -84,8 +84,9 @@ for g in $groups; do
       run nccl_1rank python -m torch.distributed.run --standalone --nproc-per-node 1 experiments/train_skill_teacher.py preset=full max_minutes=1 logger=csv progress=false out_dir=/root/runs/nccl_1rank
       run depth_holes python benchmarks/depth_throughput.py --device cuda --fast-math --skip-mujoco --tag holes --out "$out" ;;
     leg)
-      # one more leg of the teacher of record (LEG_MINUTES, default 8)
-      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "${LEG_MINUTES:-8}" --work /root/runs/skill_teacher --export "$out/skill_teacher" ;;
+      # one more leg of a stage of record (LEG_STAGE, default skill_teacher; LEG_MINUTES, default 8)
+      stage=${LEG_STAGE:-skill_teacher}
+      run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "${LEG_MINUTES:-8}" --work "/root/runs/$stage" --export "$out/$stage" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg)"; exit 2 ;;
   esac
 done

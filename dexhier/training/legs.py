@@ -18,6 +18,10 @@ Usage (from the repository root)::
     python -m dexhier.training.legs skill_teacher --minutes 8 --work /root/runs/skill_teacher \\
         --export "$OUT/skill_teacher"          # work outside the tree, copy the record files out
 
+The stages (``LEG_STAGES``) are the campaign's, named by their record folders: ``skill_teacher``,
+``skill_student``, ``planner``, ``estimator``, ``baseline`` and ``baseline_estimator``; each
+reads the records it builds on (the student the teacher, the planner the student, ...).
+
 Extra hydra overrides after ``--`` go to the stage script; they must be the same on every leg
 (a resumed run refuses changed hyperparameters).
 """
@@ -49,22 +53,52 @@ class LegStage:
         plateau_keys: the figures of the stop-early rule: the stage has plateaued when none of
             them improved over the last ``plateau_frames`` frames.
         plateau_frames: the stop-early window (frames).
-        overrides: hydra overrides every leg passes (the stage's inputs of record).
+        lower_is_better: those of ``plateau_keys`` that improve by falling (losses, errors).
+        overrides: hydra overrides every leg passes beyond the ``full`` preset (which already
+            reads the stage's inputs of record by name).
     """
 
     script: str
     key_figures: tuple[str, ...]
     plateau_keys: tuple[str, ...]
     plateau_frames: int
+    lower_is_better: tuple[str, ...] = ()
     overrides: tuple[str, ...] = ()
 
 
+ENERGY = ("info/torque", "info/work")
+TASK = ("episode_success", "episode_length", "reward", *ENERGY)
+
+# The stages of the campaign, named by their record folders; the stop-early rules are the
+# campaign's: success (or the rotation figures) not improved over the window, or the losses flat.
 LEG_STAGES: dict[str, LegStage] = {
     "skill_teacher": LegStage(
         "train_skill_teacher.py",
         key_figures=("info/rotate_reward", "episode_length", "reward", "info/pose_penalty", "info/work_penalty",
                      "lr", "frames_per_s"),
         plateau_keys=("info/rotate_reward", "episode_length"), plateau_frames=200_000_000),
+    "skill_student": LegStage(
+        "distill_skill.py",
+        key_figures=("loss_latent", "loss_action", "info/rotate_reward", "episode_length", "frames_per_s"),
+        plateau_keys=("loss_latent", "loss_action"), plateau_frames=50_000_000,
+        lower_is_better=("loss_latent", "loss_action")),
+    "planner": LegStage(
+        "train_planner.py", key_figures=(*TASK, "lr", "frames_per_s"),
+        plateau_keys=("episode_success",), plateau_frames=200_000_000),
+    "estimator": LegStage(
+        "train_estimator.py",
+        key_figures=("rollout_pos_err_cm", "rollout_rot_err_rad", "loss_pose", "episode_success", "frames_per_s"),
+        plateau_keys=("rollout_pos_err_cm", "rollout_rot_err_rad"), plateau_frames=50_000_000,
+        lower_is_better=("rollout_pos_err_cm", "rollout_rot_err_rad")),
+    "baseline": LegStage(
+        "train_baseline.py", key_figures=(*TASK, "lr", "frames_per_s"),
+        plateau_keys=("episode_success",), plateau_frames=300_000_000),
+    "baseline_estimator": LegStage(
+        "train_estimator.py",
+        key_figures=("rollout_pos_err_cm", "rollout_rot_err_rad", "loss_pose", "episode_success", "frames_per_s"),
+        plateau_keys=("rollout_pos_err_cm", "rollout_rot_err_rad"), plateau_frames=50_000_000,
+        lower_is_better=("rollout_pos_err_cm", "rollout_rot_err_rad"),
+        overrides=("planner_checkpoint=null", "baseline_checkpoint=baseline")),
 }
 
 FILES = (LATEST, "curve.csv", "config.yaml", "summary.json")
@@ -92,16 +126,19 @@ def smoothed(curve: list[dict], key: str, rows: int = SMOOTH_ROWS) -> list[float
     return [sum(vals[max(0, i - rows + 1):i + 1]) / len(vals[max(0, i - rows + 1):i + 1]) for i in range(len(vals))]
 
 
-def plateaued(curve: list[dict], keys: tuple[str, ...], window_frames: int) -> dict:
+def plateaued(curve: list[dict], keys: tuple[str, ...], window_frames: int, *,
+              lower_is_better: tuple[str, ...] = ()) -> dict:
     """Whether none of ``keys`` (smoothed) beat, within the last ``window_frames`` frames, its best
-    before that window. ``None`` while the run is shorter than the window."""
+    before that window (the highest, or the lowest for ``lower_is_better``). ``None`` while the run
+    is shorter than the window."""
     if not curve or curve[-1]["frames"] - curve[0]["frames"] < window_frames:
         return {"plateaued": None, "window_frames": window_frames}
     cut = curve[-1]["frames"] - window_frames
     improved = {}
     for key in keys:
         rows = [r for r in curve if r.get(key) is not None]
-        vals = smoothed(rows, key)
+        sign = -1.0 if key in lower_is_better else 1.0
+        vals = [sign * v for v in smoothed(rows, key)]
         before = [v for r, v in zip(rows, vals, strict=True) if r["frames"] <= cut]
         after = [v for r, v in zip(rows, vals, strict=True) if r["frames"] > cut]
         improved[key] = bool(before and after and max(after) > max(before))
@@ -149,7 +186,8 @@ def write_record(stage: str, work: Path, legs: list[dict]) -> dict:
     summary = {"stage": stage, "frames": int(state["frames"]), "iterations": int(state["iteration"]),
                "git": state["git"], "card": legs[-1]["card"] if legs else _card(),
                f"last (mean of {SMOOTH_ROWS} logged rows)": last,
-               "stop_early": plateaued(curve, spec.plateau_keys, spec.plateau_frames), "legs": legs}
+               "stop_early": plateaued(curve, spec.plateau_keys, spec.plateau_frames,
+                                       lower_is_better=spec.lower_is_better), "legs": legs}
     (work / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     if curve:
         plot_curve(curve, spec.key_figures, work / "curve.png", legs)

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from dexhier.training.checkpoint import checkpoint_file, load_checkpoint, save_checkpoint
+from dexhier.training.legs import LEG_STAGES, plateaued
 from dexhier.training.legs import main as leg_main
-from dexhier.training.legs import plateaued
 
 
 @pytest.fixture
@@ -53,3 +53,24 @@ def test_plateau_compares_the_last_window_with_the_best_before_it():
     flat = curve([1.0] * 20 + [0.5] * 20)
     assert plateaued(flat, ("a",), 100)["plateaued"] is True
     assert plateaued(curve([1.0] * 5), ("a",), 100)["plateaued"] is None
+
+
+def test_a_falling_loss_is_an_improvement_for_lower_is_better_keys():
+    falling = [{"frames": 10 * i, "loss": 1.0 / (i + 1)} for i in range(40)]
+    assert plateaued(falling, ("loss",), 100, lower_is_better=("loss",))["plateaued"] is False
+    assert plateaued(falling, ("loss",), 100)["plateaued"] is True  # read as a score, it only fell
+
+
+@pytest.mark.parametrize("stages", [("skill_student",), ("planner",), ("estimator",), ("baseline", "baseline_estimator")],
+                         ids=lambda s: "+".join(s))
+def test_every_stage_of_the_campaign_trains_a_leg_and_logs_its_figures(stages, records, tmp_path):
+    """Each stage's smoke leg runs, and its curve logs every key figure and stop-early figure (the
+    baseline's estimator reads the baseline of record, so that pair runs in order)."""
+    for stage in stages:
+        leg_main([stage, "--minutes", "1", "--preset", "smoke", "--work", str(tmp_path / stage)])
+        spec = LEG_STAGES[stage]
+        summary = json.loads((records / stage / "summary.json").read_text())
+        logged = summary["last (mean of 10 logged rows)"]
+        assert set(spec.key_figures) <= set(logged), f"{stage}: {set(spec.key_figures) - set(logged)} never logged"
+        assert set(spec.plateau_keys) <= set(logged) and set(spec.lower_is_better) <= set(spec.plateau_keys)
+        assert summary["frames"] > 0 and summary["stop_early"]["plateaued"] is None
