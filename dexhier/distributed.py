@@ -17,15 +17,19 @@ dies (an exception, a kill) ends with a non-zero status, and torchrun's agent th
 other ranks; a rank that hangs makes the others' next collective fail once the timeout has
 passed (NCCL: its watchdog aborts the communicator and ends the process; gloo: the collective
 raises). Either way the job stops, with the failing rank's error in torchrun's report, rather
-than waiting forever.
+than waiting forever. One exception: the all-reduces inside a captured CUDA graph
+(``ppo.cuda_graph``) are replayed outside NCCL's watchdog, so a rank that hangs (rather than
+dies) leaves the others waiting in the replay; ``ppo.cuda_graph=false`` keeps every collective
+under the timeout.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -35,6 +39,8 @@ LAUNCH_VARIABLES = ("WORLD_SIZE", "RANK", "LOCAL_RANK")
 STRICT_METRICS = ("loss", "grad_norm")
 """Prefixes of the metrics that :func:`mean_over_ranks` makes NaN when any rank's is not finite
 (a diverged update must show on every rank, so that every rank stops)."""
+COUNT_METRICS = ("episodes", "info/sim_faults")
+"""Metrics that count (finished episodes, sim faults): summed over the ranks."""
 
 _host_group: dist.ProcessGroup | None = None  # gloo, beside an NCCL group: host-side decisions
 
@@ -158,6 +164,18 @@ def barrier() -> None:
         dist.barrier(group=_host_group)
 
 
+@contextlib.contextmanager
+def rank0_first() -> Iterator[None]:
+    """Rank 0 runs the block first, then the other ranks together: whatever it caches on disk
+    (a user object's convex parts, its grasps) the others then read instead of writing the same
+    files at the same time."""
+    if world_size() > 1 and not is_main():
+        barrier()
+    yield
+    if world_size() > 1 and is_main():
+        barrier()
+
+
 def rank0_decides(flag: bool) -> bool:
     """Rank 0's ``flag`` on every rank (e.g. whether its clock says the time budget is spent).
 
@@ -264,9 +282,12 @@ class AveragedGradients:
 
 
 def mean_over_ranks(metrics: Mapping[str, torch.Tensor | float]) -> dict[str, torch.Tensor | float]:
-    """Each metric's mean over the ranks, NaN-aware: a metric is averaged over the ranks where it
-    is finite (e.g. episode means, NaN where no episode ended), NaN where none is; the losses and
-    the gradient norm (:data:`STRICT_METRICS`) are NaN where any rank's is not finite.
+    """Each metric over the ranks, NaN-aware, as of one process on the union of their batches.
+
+    Counts (:data:`COUNT_METRICS`) are summed. The means over finished episodes (names starting
+    with ``episode_``) are weighted by each rank's ``episodes``. Every other metric is averaged
+    over the ranks where it is finite (NaN where none is); the losses and the gradient norm
+    (:data:`STRICT_METRICS`) are NaN where any rank's is not finite.
 
     One process: ``metrics`` unchanged. Several: 0-d float64 CPU tensors. Every rank must pass
     the same names (the same stage does)."""
@@ -277,16 +298,22 @@ def mean_over_ranks(metrics: Mapping[str, torch.Tensor | float]) -> dict[str, to
     values = torch.stack(
         [torch.as_tensor(metrics[k]).detach().reshape(()).to(device, torch.float64) for k in names]
     )
+    episodes = torch.as_tensor(metrics.get("episodes", 1.0)).detach().reshape(()).to(device, torch.float64)
+    weights = torch.stack([episodes if k.startswith("episode_") else torch.ones((), dtype=torch.float64, device=device)
+                           for k in names])  # fmt: skip
     finite = torch.isfinite(values)
-    packed = all_reduce_sum_(
-        torch.cat([torch.where(finite, values, 0.0), finite.double(), (~finite).double()])
-    )
+    weights = torch.where(finite, weights, 0.0)
+    packed = all_reduce_sum_(torch.cat([torch.where(finite, values * weights, 0.0), weights, (~finite).double()]))
     sums, counts, bad = packed.cpu().split(len(names))
-    means = torch.where(counts > 0, sums / counts.clamp_min(1.0), math.nan)
+    means = torch.where(counts > 0, sums / counts.clamp_min(1e-12), math.nan)
     out = {}
     for i, name in enumerate(names):
-        strict = name.startswith(STRICT_METRICS) and bad[i] > 0
-        out[name] = torch.tensor(math.nan, dtype=torch.float64) if strict else means[i]
+        if name in COUNT_METRICS:
+            out[name] = sums[i]
+        elif name.startswith(STRICT_METRICS) and bad[i] > 0:
+            out[name] = torch.tensor(math.nan, dtype=torch.float64)
+        else:
+            out[name] = means[i]
     return out
 
 

@@ -68,6 +68,10 @@ class InHandConfig:
             scene's default (``dexhier.envs.sim.default_capacity``: more for a convex
             decomposition).
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
+        first_world: index of this env's first world among the worlds of a run that several
+            envs share (a data-parallel rank's share of them): world i holds object variant
+            (first_world + i) mod the variant count, so the shares together hold the variants
+            that one env of all the worlds would.
         seed: seed of the env's generator (grasps, randomization, noise, tasks).
         depth: render segmented object depth every step (adds the ``depth`` key).
         depth_renderer: camera and renderer options (64×64, HORA's camera by default).
@@ -93,6 +97,7 @@ class InHandConfig:
     nconmax: int | None = None
     njmax: int | None = None
     use_graph: bool | None = None
+    first_world: int = 0
     seed: int = 0
     depth: bool = False
     depth_renderer: DepthRendererConfig = field(default_factory=lambda: DepthRendererConfig(camera=HORA_DEPTH_CAMERA))
@@ -102,6 +107,8 @@ class InHandConfig:
     def __post_init__(self) -> None:
         if self.num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {self.num_worlds}")
+        if self.first_world < 0:
+            raise ValueError(f"first_world must be >= 0, got {self.first_world}")
         if self.episode_length < 1:
             raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
         if self.action_scale <= 0:

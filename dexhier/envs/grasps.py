@@ -191,6 +191,8 @@ def _user_object_key(spec: ObjectSpec, cfg: SceneConfig) -> dict:
     if spec.collision != "hull":  # a hull's key stays as it was before decompositions existed
         key["collision"] = spec.collision
         key["decomposition"] = dataclasses.asdict(spec.decomposition)
+        # the parts themselves: a decomposition redone (another CoACD build) invalidates the grasps
+        key["parts_crc"] = int(zlib.crc32(b"".join(np.ascontiguousarray(q, np.float64).tobytes() for q in asset.parts)))
     return key
 
 

@@ -81,9 +81,10 @@ def recorded_config(cfg: Any) -> dict:
     return tree
 
 
-def rank_config(config: TrainStageConfig, ranks: int) -> TrainStageConfig:
-    """The config one of ``ranks`` ranks trains with: with ``rank_worlds="split"`` its share of
-    ``env.num_worlds`` and of every section's ``minibatch_size``; otherwise ``config`` itself."""
+def rank_config(config: TrainStageConfig, ranks: int, rank: int = 0) -> TrainStageConfig:
+    """The config rank ``rank`` of ``ranks`` trains with: with ``rank_worlds="split"`` its share of
+    ``env.num_worlds`` (the worlds from ``rank × share`` on, with their object variants) and of
+    every section's ``minibatch_size``; otherwise ``config`` itself."""
     if ranks == 1 or config.rank_worlds == "each":
         return config
     shares = {"env.num_worlds": config.env.num_worlds}
@@ -97,7 +98,8 @@ def rank_config(config: TrainStageConfig, ranks: int) -> TrainStageConfig:
                          "rank_worlds=each (every rank runs them all)")
     changes = {name: dataclasses.replace(getattr(config, name), minibatch_size=getattr(config, name).minibatch_size // ranks)
                for name in sections}  # fmt: skip
-    changes["env"] = dataclasses.replace(config.env, num_worlds=config.env.num_worlds // ranks)
+    share = config.env.num_worlds // ranks
+    changes["env"] = dataclasses.replace(config.env, num_worlds=share, first_world=config.env.first_world + rank * share)
     return dataclasses.replace(config, **changes)
 
 
@@ -107,7 +109,7 @@ def run_stage(cfg: Mapping | Any, stage: Stage) -> TrainResult:
     quiet_warp()
     config = stage.config_from(cfg)
     device = distributed.init(str(check_device(config.device)), timeout_minutes=config.dist_timeout_minutes)
-    result = _train_stage(cfg, stage, rank_config(config, distributed.world_size()), device)
+    result = _train_stage(cfg, stage, rank_config(config, distributed.world_size(), distributed.rank()), device)
     distributed.teardown()  # not after an error: the process ends, and torchrun stops the other ranks
     return result
 
@@ -117,7 +119,8 @@ def _train_stage(cfg: Mapping | Any, stage: Stage, config: TrainStageConfig, dev
     resolve_resume(config.resume, config.out_dir)  # a refused out_dir or a missing checkpoint fails before the build
     torch.set_float32_matmul_precision(config.float32_matmul_precision)
     torch.manual_seed(config.seed)
-    parts = stage.build(config, device)
+    with distributed.rank0_first():  # rank 0 writes any object caches the others then read
+        parts = stage.build(config, device)
     record = recorded_config(cfg)
     out_dir = Path(config.out_dir)
     logger = None

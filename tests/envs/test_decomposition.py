@@ -5,6 +5,7 @@ stays open to a fingertip (a single convex hull fills it)."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -249,3 +250,30 @@ def test_randomization_reaches_every_part(scene):
     friction = sim.model.geom_friction[:, parts, 0]
     torch.testing.assert_close(friction, rand.priv[:, 1:2].expand_as(friction))
     torch.testing.assert_close(sim.model.body_mass[:, scene.object_body], rand.priv[:, 0])
+
+
+def test_only_a_scene_with_a_decomposition_gets_more_contact_room(scene):
+    from dexhier.envs.sim import DECOMPOSED_NCONMAX, NCONMAX
+
+    builtin = BatchedSim(build_scene(SceneConfig(objects=("tennis_ball", "cylinder_square"))), SimConfig(num_worlds=2))
+    assert (builtin.nconmax, builtin.njmax) == (NCONMAX, NJMAX) == (40, 192)
+    decomposed = BatchedSim(scene, SimConfig(num_worlds=2))
+    assert (decomposed.nconmax, decomposed.njmax) == (DECOMPOSED_NCONMAX, DECOMPOSED_NJMAX)
+
+
+def test_the_grasps_of_a_decomposed_object_are_keyed_by_its_parts(torus_file, monkeypatch):
+    from dexhier.envs import grasps
+
+    spec = ObjectSpec("torus", mesh=torus_file, collision="decompose", scales=(1.0,))
+    cfg = SceneConfig()
+    key = grasps._user_object_key(spec, cfg)
+    real_asset = ObjectSpec.asset
+
+    def shifted(self, **kw):
+        asset = real_asset(self, **kw)
+        return dataclasses.replace(asset, parts=tuple(p + 1e-4 for p in asset.parts))
+
+    monkeypatch.setattr(ObjectSpec, "asset", shifted)
+    assert grasps._user_object_key(spec, cfg)["parts_crc"] != key["parts_crc"]
+    assert {k: v for k, v in grasps._user_object_key(spec, cfg).items() if k != "parts_crc"} == {
+        k: v for k, v in key.items() if k != "parts_crc"}

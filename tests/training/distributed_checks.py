@@ -6,6 +6,10 @@ python -m torch.distributed.run --standalone --nproc-per-node 2 tests/training/d
 from __future__ import annotations
 
 import math
+import os
+import tempfile
+import time
+from pathlib import Path
 
 import torch
 from torch import nn
@@ -32,6 +36,10 @@ def main() -> None:
                                        "loss_critic": nan if rank else 1.0, "success": nan})  # fmt: skip
     assert out["reward"] == 0.5 and out["episode_reward"] == 3.0, out
     assert math.isnan(out["loss_critic"]) and math.isnan(out["success"]), out
+    # counts add up; the episode means are weighted by each rank's finished episodes
+    out = distributed.mean_over_ranks({"episodes": torch.tensor(1.0 + 2 * rank), "info/sim_faults": rank + 1.0,
+                                       "episode_length": 10.0 + 10 * rank})  # fmt: skip
+    assert (out["episodes"], out["info/sim_faults"], out["episode_length"]) == (4.0, 3.0, 17.5), out
     # gradients: every rank holds the mean of the ranks' gradients
     torch.manual_seed(rank)  # each rank its own initialisation ...
     net = nn.Linear(3, 2)
@@ -70,7 +78,17 @@ def main() -> None:
         assert ("on rank 1: w" in str(err)) == (rank == 1), err
     else:
         raise AssertionError("check_same passed on differing tensors")
+    # rank 0 runs a rank0_first block (writing a cache) before the other ranks enter theirs
+    marker = Path(tempfile.gettempdir()) / f"dexhier-rank0-first-{os.environ['MASTER_PORT']}"
+    with distributed.rank0_first():
+        if rank == 0:
+            time.sleep(0.5)
+            marker.write_text("cached")
+        else:
+            assert marker.read_text() == "cached", "rank 1 entered its block before rank 0 left its own"
     distributed.barrier()
+    if rank == 0:
+        marker.unlink()
     distributed.teardown()
     print(f"rank {rank}: checks passed")
 

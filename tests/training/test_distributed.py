@@ -196,6 +196,7 @@ def test_the_ranks_split_the_worlds_and_the_minibatches():
     cfg = typed("train_skill_teacher", "env.num_worlds=8", "ppo.minibatch_size=32")
     mine = rank_config(cfg, 2)
     assert (mine.env.num_worlds, mine.ppo.minibatch_size, mine.ppo.lr) == (4, 16, cfg.ppo.lr)
+    assert (mine.env.first_world, rank_config(cfg, 2, 1).env.first_world) == (0, 4)
     assert (
         rank_config(cfg, 1) is cfg
         and rank_config(dataclasses.replace(cfg, rank_worlds="each"), 2).env.num_worlds == 8
@@ -233,3 +234,13 @@ def test_without_torchrun_every_helper_leaves_its_input_as_it_is():
     assert (
         grads.flat is None and net.weight.grad is None
     )  # optimizer.zero_grad(set_to_none=True), as before
+
+
+def test_the_ranks_shares_of_the_worlds_hold_the_object_variants_of_one_env():
+    """With ``rank_worlds=split`` rank r's worlds are worlds r·share… of one env: their variants too."""
+    from dexhier.envs import RotationEnv
+
+    cfg = typed("train_skill_teacher", "env.num_worlds=8", "ppo.minibatch_size=32")
+    whole = RotationEnv(dataclasses.replace(cfg.env, num_worlds=8)).sim.variant_ids.tolist()
+    shares = [RotationEnv(rank_config(cfg, 2, r).env).sim.variant_ids.tolist() for r in range(2)]
+    assert shares[0] + shares[1] == whole and shares[0] != shares[1]
