@@ -29,6 +29,7 @@ Extra hydra overrides after ``--`` go to the stage script; they must be the same
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import shutil
@@ -69,6 +70,11 @@ class LegStage:
 ENERGY = ("info/torque", "info/work")
 TASK = ("episode_success", "episode_length", "reward", *ENERGY)
 
+POSE_ERRORS = ("rollout_pos_err_cm", "rollout_rot_err_rad")
+ESTIMATOR_LEGS = LegStage(
+    "train_estimator.py", key_figures=(*POSE_ERRORS, "loss_pose", "episode_success", "frames_per_s"),
+    plateau_keys=POSE_ERRORS, plateau_frames=50_000_000, lower_is_better=POSE_ERRORS)
+
 # The stages of the campaign, named by their record folders; the stop-early rules are the
 # campaign's: success (or the rotation figures) not improved over the window, or the losses flat.
 LEG_STAGES: dict[str, LegStage] = {
@@ -85,20 +91,12 @@ LEG_STAGES: dict[str, LegStage] = {
     "planner": LegStage(
         "train_planner.py", key_figures=(*TASK, "lr", "frames_per_s"),
         plateau_keys=("episode_success",), plateau_frames=200_000_000),
-    "estimator": LegStage(
-        "train_estimator.py",
-        key_figures=("rollout_pos_err_cm", "rollout_rot_err_rad", "loss_pose", "episode_success", "frames_per_s"),
-        plateau_keys=("rollout_pos_err_cm", "rollout_rot_err_rad"), plateau_frames=50_000_000,
-        lower_is_better=("rollout_pos_err_cm", "rollout_rot_err_rad")),
+    "estimator": ESTIMATOR_LEGS,
     "baseline": LegStage(
         "train_baseline.py", key_figures=(*TASK, "lr", "frames_per_s"),
         plateau_keys=("episode_success",), plateau_frames=300_000_000),
-    "baseline_estimator": LegStage(
-        "train_estimator.py",
-        key_figures=("rollout_pos_err_cm", "rollout_rot_err_rad", "loss_pose", "episode_success", "frames_per_s"),
-        plateau_keys=("rollout_pos_err_cm", "rollout_rot_err_rad"), plateau_frames=50_000_000,
-        lower_is_better=("rollout_pos_err_cm", "rollout_rot_err_rad"),
-        overrides=("planner_checkpoint=null", "baseline_checkpoint=baseline")),
+    "baseline_estimator": dataclasses.replace(
+        ESTIMATOR_LEGS, overrides=("planner_checkpoint=null", "baseline_checkpoint=baseline")),
 }
 
 FILES = (LATEST, "curve.csv", "config.yaml", "summary.json")
