@@ -47,16 +47,26 @@ def _hit_pixels(c, n, r, rad, clips=()) -> set[tuple[int, int]]:
     return set(zip(i[hit].tolist(), j[hit].tolist(), strict=True))
 
 
-def test_surfel_rect_holds_every_hit_and_is_tighter_than_the_sphere():
-    rng = np.random.default_rng(0)
-    num = 400
-    c = np.stack([rng.uniform(-0.08, 0.08, num), rng.uniform(-0.08, 0.08, num), -rng.uniform(0.2, 0.4, num)], -1)
+def _random_surfels(rng, num: int, *, half_width: float, radius: tuple[float, float], cap_share: float,
+                    cap_radius: tuple[float, float]):
+    """``num`` random front-facing surfels 0.2–0.4 m in front of the camera: centres, normals,
+    radii, cap radii (0 for a flat disc; ``cap_share`` of them curved) and the caps' sag."""
+    c = np.stack([rng.uniform(-half_width, half_width, num), rng.uniform(-half_width, half_width, num),
+                  -rng.uniform(0.2, 0.4, num)], -1)  # fmt: skip
     n = rng.normal(size=(num, 3))
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     n = np.where(((n * c).sum(1) > 0)[:, None], -n, n)  # front-facing, as the kernel keeps them
-    r = rng.uniform(0.002, 0.008, num)
-    rad = np.where(rng.random(num) < 0.7, rng.uniform(0.004, 0.05, num), 0.0)  # 70 % caps
+    r = rng.uniform(*radius, num)
+    rad = np.where(rng.random(num) < cap_share, rng.uniform(*cap_radius, num), 0.0)
     sag = np.where(rad > 0, np.where(r > rad, r, rad - np.sqrt(np.maximum(rad**2 - r**2, 0))), 0.0)
+    return c, n, r, rad, sag
+
+
+def test_surfel_rect_holds_every_hit_and_is_tighter_than_the_sphere():
+    rng = np.random.default_rng(0)
+    num = 400
+    c, n, r, rad, sag = _random_surfels(rng, num, half_width=0.08, radius=(0.002, 0.008), cap_share=0.7,
+                                        cap_radius=(0.004, 0.05))  # fmt: skip
     arrays = [wp.array(x.astype(np.float32), dtype=dt) for x, dt in
               ((c, wp.vec3), (n, wp.vec3), (r, float), (sag, float))]  # fmt: skip
     tight, loose = wp.zeros(num, dtype=wp.vec4i), wp.zeros(num, dtype=wp.vec4i)
@@ -124,13 +134,8 @@ def _clipped_rects(c: wp.array[wp.vec3], n: wp.array[wp.vec3], r: wp.array[float
 def test_clipped_surfel_rect_holds_every_kept_hit_and_is_tighter():
     rng = np.random.default_rng(2)
     num = 400
-    c = np.stack([rng.uniform(-0.06, 0.06, num), rng.uniform(-0.06, 0.06, num), -rng.uniform(0.2, 0.4, num)], -1)
-    n = rng.normal(size=(num, 3))
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.where(((n * c).sum(1) > 0)[:, None], -n, n)
-    r = rng.uniform(0.003, 0.01, num)
-    rad = np.where(rng.random(num) < 0.5, rng.uniform(0.01, 0.05, num), 0.0)
-    sag = np.where(rad > 0, np.where(r > rad, r, rad - np.sqrt(np.maximum(rad**2 - r**2, 0))), 0.0)
+    c, n, r, rad, sag = _random_surfels(rng, num, half_width=0.06, radius=(0.003, 0.01), cap_share=0.5,
+                                        cap_radius=(0.01, 0.05))  # fmt: skip
     clips = np.zeros((num, 2, 4))
     clips[:, :, 3] = 1.0e6
     for slot, share in ((0, 0.9), (1, 0.4)):  # most surfels cut once, some twice, a few never
