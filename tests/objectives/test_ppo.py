@@ -181,7 +181,7 @@ def test_exact_resume_resets_each_segment_and_the_other_mode_runs_through(tmp_pa
     assert result.iterations == 6
     # exact: one fresh collector (a full reset) per 2-iteration segment; else one for the run
     assert len(full_resets) == (3 if exact else 1), len(full_resets)
-    state = torch.load(tmp_path / "latest.pt", weights_only=False)
+    state = torch.load(tmp_path / "latest.pt", weights_only=True)
     assert state["iteration"] == 6 and state["exact_resume"] is exact
 
 
@@ -252,7 +252,7 @@ def test_a_diverged_update_stops_the_run_before_a_checkpoint(tmp_path, log_every
         train(parts, loop, logger=Logger())
     if log_every == 1:
         assert logged[-1]["iteration"] == 3 and "loss_objective" not in logged[-1]  # NaN: logged as missing
-    assert torch.load(tmp_path / "latest.pt", weights_only=False)["iteration"] == 2
+    assert torch.load(tmp_path / "latest.pt", weights_only=True)["iteration"] == 2
     assert len(calls) == stop_at
 
 

@@ -29,7 +29,7 @@ def _cfg(stage: str, out: Path, *overrides: str):
 
 
 def _last(out: Path) -> dict:
-    return torch.load(out / "latest.pt", weights_only=False)
+    return torch.load(out / "latest.pt", weights_only=True)
 
 
 @pytest.fixture(scope="module")

@@ -42,7 +42,9 @@ class RecordingLearner:
     def update(self, batch):
         if self.updates == 0:
             torch.save(learner_state(self.learner, self.modules), self.folder / "initial.pt")
-        torch.save(batch.clone(), self.folder / f"batch_{self.updates}.pt")
+        # plain tensors, so that the tests load every file with weights_only=True
+        torch.save({"batch_size": list(batch.batch_size), "data": batch.to_dict()},
+                   self.folder / f"batch_{self.updates}.pt")  # fmt: skip
         metrics = self.learner.update(batch)
         torch.save(
             learner_state(self.learner, self.modules), self.folder / f"state_{self.updates}.pt"

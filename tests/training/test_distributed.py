@@ -20,6 +20,7 @@ import pytest
 import torch
 from helpers import EXPERIMENTS, ROOT
 from helpers.stages import composed, typed
+from tensordict import TensorDict
 
 from dexhier import distributed
 from dexhier.stages import STAGES, run_stage
@@ -49,7 +50,12 @@ def _torchrun(*args: str) -> subprocess.CompletedProcess:
 
 
 def _load(path: Path):
-    return torch.load(path, weights_only=False)
+    return torch.load(path, weights_only=True)
+
+
+def _load_batch(path: Path) -> TensorDict:
+    saved = _load(path)
+    return TensorDict(saved["data"], batch_size=saved["batch_size"])
 
 
 def _flat(tree, name: str = "") -> dict[str, torch.Tensor]:
@@ -81,7 +87,7 @@ def _check_ranks_and_union(stage: str, root: Path) -> None:
     ranks = [root / "record" / f"rank{r}" for r in (0, 1)]
     updates = len(list(ranks[0].glob("state_*.pt")))
     assert updates == _load(root / "run" / "latest.pt")["iteration"] >= 2
-    first = [_load(r / "batch_0.pt") for r in ranks]
+    first = [_load_batch(r / "batch_0.pt") for r in ranks]
     assert not torch.equal(first[0]["action"], first[1]["action"])  # each rank its own seeds
     for i in range(updates):  # identical ranks after every update, every tensor of the learner
         a, b = (_flat(_load(r / f"state_{i}.pt")) for r in ranks)
@@ -95,7 +101,7 @@ def _check_ranks_and_union(stage: str, root: Path) -> None:
             module.load_state_dict(initial["modules"][name])
         curve = _load(root / "run" / "latest.pt")["curve"]
         for i in range(updates):
-            union = torch.cat([_load(r / f"batch_{i}.pt") for r in ranks], dim=0)
+            union = torch.cat([_load_batch(r / f"batch_{i}.pt") for r in ranks], dim=0)
             metrics = parts.learner.update(union)
             want = _flat(_load(ranks[0] / f"state_{i}.pt"))
             got = _flat({"learner": parts.learner.state_dict(),
