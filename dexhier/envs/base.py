@@ -12,7 +12,6 @@ Subclasses implement the task: ``_task_specs``, ``_task_reset(mask)``, ``_task_s
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
@@ -75,7 +74,7 @@ class InHandEnv(SyncFreeAutoReset, EnvBase):
         self.scene = build_scene(cfg.scene)
         self.sim = BatchedSim(self.scene, SimConfig(
             num_worlds=cfg.num_worlds, device=cfg.device, nconmax=cfg.nconmax, njmax=cfg.njmax,
-            use_graph=cfg.use_graph), variant_ids=(np.arange(cfg.num_worlds) + cfg.first_world) % self.scene.num_variants)
+            use_graph=cfg.use_graph, first_world=cfg.first_world))
         n, dev = cfg.num_worlds, self.device
         self.control_dt = cfg.scene.timestep * self.sim.config.substeps
         self._gen = torch.Generator(device=dev)

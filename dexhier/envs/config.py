@@ -69,9 +69,8 @@ class InHandConfig:
             decomposition).
         use_graph: capture reset and step as CUDA graphs (default: on CUDA).
         first_world: index of this env's first world among the worlds of a run that several
-            envs share (a data-parallel rank's share of them): world i holds object variant
-            (first_world + i) mod the variant count, so the shares together hold the variants
-            that one env of all the worlds would.
+            envs share (a data-parallel rank's share of them; ``SimConfig.first_world``): the
+            shares together hold the object variants that one env of all the worlds would.
         seed: seed of the env's generator (grasps, randomization, noise, tasks).
         depth: render segmented object depth every step (adds the ``depth`` key).
         depth_renderer: camera and renderer options (64×64, HORA's camera by default).

@@ -62,6 +62,9 @@ class SimConfig:
         njmax: constraint rows per world, a strict per-world cap (contacts x 4 for pyramidal
             cones + joint limits + joint friction). None: ``NJMAX`` or ``DECOMPOSED_NJMAX``.
         use_graph: capture the control step as a CUDA graph (CUDA only; raises on CPU).
+        first_world: index of the first world among the worlds of a run that several sims
+            share (a data-parallel rank's share of them); it shifts the round-robin of the
+            default variants, so that the shares together hold one sim's of all the worlds.
     """
 
     num_worlds: int = 16
@@ -70,10 +73,13 @@ class SimConfig:
     nconmax: int | None = None
     njmax: int | None = None
     use_graph: bool | None = None
+    first_world: int = 0
 
     def __post_init__(self) -> None:
         if self.num_worlds < 1:
             raise ValueError(f"SimConfig.num_worlds must be >= 1, got {self.num_worlds}")
+        if self.first_world < 0:
+            raise ValueError(f"SimConfig.first_world must be >= 0, got {self.first_world}")
         if self.substeps < 1:
             raise ValueError(f"SimConfig.substeps must be >= 1, got {self.substeps}")
         if any(v is not None and v < 1 for v in (self.nconmax, self.njmax)):
@@ -102,8 +108,8 @@ class BatchedSim:
     Args:
         scene: the compiled scene (``dexhier.envs.scene.build_scene``).
         config: sizes, device, graph capture.
-        variant_ids: ``[num_worlds]`` variant of each world; round-robin by default, so one
-            batch mixes every (object, scale) variant.
+        variant_ids: ``[num_worlds]`` variant of each world; round-robin by default (from
+            ``config.first_world`` on), so one batch mixes every (object, scale) variant.
 
     Attributes:
         nconmax / njmax: the contact and constraint-row capacity in use (the config's, or
@@ -146,7 +152,7 @@ class BatchedSim:
         self.contacts = WarpViews(self.d.contact, ("geom", "worldid", "dist"))
         self.model = WarpViews(self.m, BATCHED_MODEL_FIELDS)
         if variant_ids is None:
-            variant_ids = np.arange(n) % scene.num_variants
+            variant_ids = (np.arange(n) + config.first_world) % scene.num_variants
         variant_ids = np.asarray(variant_ids, dtype=np.int64)
         if variant_ids.shape != (n,) or variant_ids.min() < 0 or variant_ids.max() >= scene.num_variants:
             raise ValueError(f"variant_ids must be {n} ints in [0, {scene.num_variants}), got {variant_ids}")
