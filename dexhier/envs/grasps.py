@@ -184,16 +184,20 @@ def user_object_grasps(scene_cfg: SceneConfig, spec: ObjectSpec, *, device: str,
 def _user_object_key(spec: ObjectSpec, cfg: SceneConfig) -> dict:
     """What a user object's grasps depend on, as stored in its cache."""
     asset = spec.asset(max_hull_vertices=cfg.hull_vertices)
-    mesh_crc = zlib.crc32(np.ascontiguousarray(asset.mesh.vertices, np.float64).tobytes())
-    key = {"name": spec.name, "mesh_crc": int(mesh_crc), "nominal_size": spec.nominal_size,
+    key = {"name": spec.name, "mesh_crc": _crc(asset.mesh.vertices), "nominal_size": spec.nominal_size,
            "scales": list(spec.scales), "soft": spec.soft, "scene_seed": cfg.seed, "scale_jitter": cfg.scale_jitter,
            "hull_vertices": cfg.hull_vertices}
     if spec.collision != "hull":  # a hull's key stays as it was before decompositions existed
         key["collision"] = spec.collision
         key["decomposition"] = dataclasses.asdict(spec.decomposition)
         # the parts themselves: a decomposition redone (another CoACD build) invalidates the grasps
-        key["parts_crc"] = int(zlib.crc32(b"".join(np.ascontiguousarray(q, np.float64).tobytes() for q in asset.parts)))
+        key["parts_crc"] = _crc(*asset.parts)
     return key
+
+
+def _crc(*arrays: np.ndarray) -> int:
+    """CRC-32 of the arrays' float64 bytes, one after the other."""
+    return int(zlib.crc32(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in arrays)))
 
 
 def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: int, drop_height: float,
