@@ -79,7 +79,7 @@ for g in $groups; do
       run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects --hold-sample 16 --tag round --out "$out" ;;
     checks)
       # what no CPU test covers: the GPU tests, one NCCL rank of the teacher under torchrun, the
-      # depth renderer after the pinhole fix
+      # depth renderer's speed and accuracy
       run gpu_tests python -m pytest -q -m gpu tests
       run nccl_1rank python -m torch.distributed.run --standalone --nproc-per-node 1 experiments/train_skill_teacher.py preset=full max_minutes=1 logger=csv progress=false out_dir=/root/runs/nccl_1rank
       run depth_holes python benchmarks/depth_throughput.py --device cuda --fast-math --skip-mujoco --tag holes --out "$out" ;;
