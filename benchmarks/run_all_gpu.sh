@@ -8,8 +8,8 @@
 # candidate grouping; the planner in float32; the teacher; the planner's sync audit; depth at
 # 16,384 x 64) and `levers` (the planner as configured and on the cheapest contacts, their hold
 # rates, the planner in float32). `campaign` and `leg` train the teacher of record in legs
-# (dexhier.training.legs), the first followed by the round objects' physics check; keep LEG_MINUTES
-# two minutes under STEP_TIMEOUT (start-up and the final checkpoint come on top of the budget).
+# (dexhier.training.legs), the first followed by the round objects' physics check; a leg trains
+# LEG_MINUTES (default: two minutes under STEP_TIMEOUT, for start-up and the final checkpoint).
 # `checks` runs what the CPU suite cannot: the GPU tests, one NCCL rank, the depth benchmark.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
@@ -19,6 +19,7 @@ out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
 groups=${*:-tests env depth train profile}
 limit=${STEP_TIMEOUT:-480}
+leg_minutes=${LEG_MINUTES:-$(( limit / 60 - 2 ))}
 declare -A rc=()
 run() {
   local name=$1; shift
@@ -73,9 +74,9 @@ for g in $groups; do
       run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default no_multiccd_no_self_collision ungrouped_candidates --hold-sample 8 --tag hold --out "$out"
       run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32" ;;
     campaign)
-      # a lease's first call: a leg of the teacher of record (LEG_MINUTES, default 5) into
+      # a lease's first call: a leg of the teacher of record into
       # $out/skill_teacher, then the round objects' collision primitives against their hulls (speed and hold)
-      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "${LEG_MINUTES:-5}" --work /root/runs/skill_teacher --export "$out/skill_teacher"
+      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "$leg_minutes" --work /root/runs/skill_teacher --export "$out/skill_teacher"
       run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects --hold-sample 16 --tag round --out "$out" ;;
     checks)
       # what no CPU test covers: the GPU tests, one NCCL rank of the teacher under torchrun, the
@@ -84,9 +85,9 @@ for g in $groups; do
       run nccl_1rank python -m torch.distributed.run --standalone --nproc-per-node 1 experiments/train_skill_teacher.py preset=full max_minutes=1 logger=csv progress=false out_dir=/root/runs/nccl_1rank
       run depth_holes python benchmarks/depth_throughput.py --device cuda --fast-math --skip-mujoco --tag holes --out "$out" ;;
     leg)
-      # one more leg of a stage of record (LEG_STAGE, default skill_teacher; LEG_MINUTES, default 8)
+      # one more leg of a stage of record (LEG_STAGE, default skill_teacher)
       stage=${LEG_STAGE:-skill_teacher}
-      run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "${LEG_MINUTES:-8}" --work "/root/runs/$stage" --export "$out/$stage" ;;
+      run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "$leg_minutes" --work "/root/runs/$stage" --export "$out/$stage" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg)"; exit 2 ;;
   esac
 done

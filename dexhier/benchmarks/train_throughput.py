@@ -140,7 +140,7 @@ def stage_config(stage: str, args):
     if args.ppo_cuda_graph is not None:
         overrides.append(f"ppo.cuda_graph={str(args.ppo_cuda_graph).lower()}")
     if stage == "planner":
-        overrides.append("skill.allow_untrained=true")
+        overrides += ["skill.checkpoint=null", "skill.allow_untrained=true"]
         if args.skill_autocast:
             value = "null" if args.skill_autocast == "none" else args.skill_autocast
             overrides.append(f"skill.autocast={value}")

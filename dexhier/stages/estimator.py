@@ -95,6 +95,12 @@ class EstimatorStageConfig(TrainStageConfig):
     train: EstimatorTrainConfig = field(default_factory=EstimatorTrainConfig)
     """The estimator's training."""
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.baseline_checkpoint is not None and self.skill.autocast is not None:
+            raise ValueError(f"skill.autocast={self.skill.autocast!r} applies to a skill; the baseline "
+                             "(baseline_checkpoint=) has none: drop it (skill.autocast=null)")
+
 
 def load_hierarchy(planner_checkpoint: str | None, *, untrained: tuple[SkillConfig, PlannerConfig] | None,
                    device: torch.device, estimator: StateEstimator | None, skill_autocast: str | None = None):  # fmt: skip
@@ -149,8 +155,6 @@ def build_estimator_stage(cfg: EstimatorStageConfig, device: torch.device) -> St
 
 def _baseline_estimator_stage(cfg: EstimatorStageConfig, device: torch.device, reset, frames: int) -> StageParts:
     """The baseline's own estimator (no z) on rollouts of the baseline fed its estimates."""
-    if cfg.skill.autocast is not None:
-        raise ValueError("skill.autocast applies to a skill; the baseline has none: drop it (skill.autocast=null)")
     actor, net_cfg = load_baseline(cfg.baseline_checkpoint, device)
     actor.requires_grad_(False)
     estimator = StateEstimator(cfg.model.estimator.resolved(skill_feedback=False)).to(device)

@@ -96,7 +96,7 @@ LEG_STAGES: dict[str, LegStage] = {
         "train_baseline.py", key_figures=(*TASK, "lr", "frames_per_s"),
         plateau_keys=("episode_success",), plateau_frames=300_000_000),
     "baseline_estimator": dataclasses.replace(
-        ESTIMATOR_LEGS, overrides=("planner_checkpoint=null", "baseline_checkpoint=baseline")),
+        ESTIMATOR_LEGS, overrides=("planner_checkpoint=null", "baseline_checkpoint=baseline", "skill.autocast=null")),
 }
 
 FILES = (LATEST, "curve.csv", "config.yaml", "summary.json")

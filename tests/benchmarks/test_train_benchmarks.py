@@ -103,6 +103,7 @@ def test_precision_flags_map_to_the_stage_config_and_the_full_preset_defaults():
     base = ["--device", "cpu", "--num-worlds", "4"]
     full = stage_config("planner", p.parse_args([*base, "--preset", "full"]))
     assert full.float32_matmul_precision == "high" and full.skill.autocast == "bf16"
+    assert full.skill.checkpoint is None and full.skill.allow_untrained  # not the student of record
     fp32 = stage_config("planner", p.parse_args([*base, "--preset", "full", "--no-tf32", "--skill-autocast", "none"]))
     assert fp32.float32_matmul_precision == "highest" and fp32.skill.autocast is None
     smoke = stage_config("teacher", p.parse_args([*base, "--preset", "smoke"]))

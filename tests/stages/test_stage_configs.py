@@ -108,5 +108,7 @@ def test_keys_a_stage_sets_itself_are_refused_with_their_source():
         typed("evaluate", "+env.num_worlds=8")
     with pytest.raises(ValueError, match="full precision"):
         typed("evaluate", "+skill.autocast=bf16")
+    with pytest.raises(ValueError, match=r"the baseline \(baseline_checkpoint=\) has none: drop it"):
+        typed("train_estimator", "baseline_checkpoint=b.pt", "skill.autocast=bf16")
     with pytest.raises(ValueError, match=r"PPOConfig has no option\(s\) \['lrr'\]"):
         typed("train_skill_teacher", "+ppo.lrr=1e-3")

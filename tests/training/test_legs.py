@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from helpers.stages import typed
 
 from dexhier.training.checkpoint import checkpoint_file, load_checkpoint, save_checkpoint
 from dexhier.training.legs import LEG_STAGES, plateaued
@@ -74,3 +75,12 @@ def test_every_stage_of_the_campaign_trains_a_leg_and_logs_its_figures(stages, r
         assert set(spec.key_figures) <= set(logged), f"{stage}: {set(spec.key_figures) - set(logged)} never logged"
         assert set(spec.plateau_keys) <= set(logged) and set(spec.lower_is_better) <= set(spec.plateau_keys)
         assert summary["frames"] > 0 and summary["stop_early"]["plateaued"] is None
+
+
+@pytest.mark.parametrize("stage", sorted(LEG_STAGES))
+def test_every_stage_of_the_campaign_accepts_its_full_preset_with_the_leg_overrides(stage):
+    """The GPU legs run the full presets, which the smoke legs above do not compose: each must
+    make a valid typed config with the leg's own overrides (a bad pairing fails here, not on a lease)."""
+    spec = LEG_STAGES[stage]
+    cfg = typed(spec.script.removesuffix(".py"), "preset=full", *spec.overrides)
+    assert cfg.total_frames >= 500_000_000  # the campaign's budget, not a smoke run's
