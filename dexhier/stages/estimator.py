@@ -97,6 +97,11 @@ class EstimatorStageConfig(TrainStageConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.baseline_checkpoint is not None and self.planner_checkpoint is not None:
+            raise ValueError(f"planner_checkpoint={self.planner_checkpoint!r} and baseline_checkpoint="
+                             f"{self.baseline_checkpoint!r}: give one, the policy whose rollouts train the "
+                             "estimator (preset=full sets planner_checkpoint; add planner_checkpoint=null for the "
+                             "baseline's estimator)")
         if self.baseline_checkpoint is not None and self.skill.autocast is not None:
             raise ValueError(f"skill.autocast={self.skill.autocast!r} applies to a skill; the baseline "
                              "(baseline_checkpoint=) has none: drop it (skill.autocast=null)")
@@ -130,11 +135,6 @@ def load_hierarchy(planner_checkpoint: str | None, *, untrained: tuple[SkillConf
 
 
 def build_estimator_stage(cfg: EstimatorStageConfig, device: torch.device) -> StageParts:
-    if cfg.baseline_checkpoint is not None and cfg.planner_checkpoint is not None:
-        raise ValueError(f"planner_checkpoint={cfg.planner_checkpoint!r} and baseline_checkpoint="
-                         f"{cfg.baseline_checkpoint!r}: give one, the policy whose rollouts train the estimator "
-                         "(preset=full sets planner_checkpoint; add planner_checkpoint=null for the baseline's "
-                         "estimator)")
     reset = EstimateDivergenceReset(max_rot=cfg.train.max_rot, max_pos=cfg.train.max_pos)
     frames = cfg.env.num_worlds * cfg.horizon
     if cfg.baseline_checkpoint is not None:

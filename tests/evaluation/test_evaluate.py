@@ -325,10 +325,9 @@ def test_evaluate_takes_the_baselines_own_estimator_and_lists_it_missing_otherwi
 
 
 def test_the_estimator_stage_takes_one_policy(tmp_path):
-    cfg = ESTIMATOR.config_from(_stage_cfg("train_estimator", tmp_path, "planner_checkpoint=planner",
-                                           "baseline_checkpoint=baseline"))  # fmt: skip
     with pytest.raises(ValueError, match="give one"):
-        ESTIMATOR.build(cfg, torch.device("cpu"))
+        ESTIMATOR.config_from(_stage_cfg("train_estimator", tmp_path, "planner_checkpoint=planner",
+                                         "baseline_checkpoint=baseline"))  # fmt: skip
 
 
 def test_missing_contenders_are_listed_under_the_table(tmp_path):
