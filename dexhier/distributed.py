@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import importlib
 import math
 import os
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -111,6 +112,12 @@ def init(device: str, *, timeout_minutes: float) -> torch.device:
                 f"the process group runs {dist.get_backend()}, but device={device!r} needs {backend}"
             )
         return dev
+    # torch.distributed.nn binds group.WORLD into default arguments when it is first imported,
+    # which the first optimizer does (through torch._dynamo). Imported after the group exists,
+    # those defaults keep it alive past destroy_process_group, and gloo's worker threads then
+    # race the interpreter's exit: an abort after a run that passed. Imported now, they bind None.
+    importlib.import_module("torch.distributed.nn.functional")
+
     timeout = datetime.timedelta(minutes=timeout_minutes)
     dist.init_process_group(backend, timeout=timeout)
     # host-side decisions (the wall-clock budget) go through gloo, so they never wait for the GPU

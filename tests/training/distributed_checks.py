@@ -89,7 +89,13 @@ def main() -> None:
     distributed.barrier()
     if rank == 0:
         marker.unlink()
+    # leaving the group ends gloo's worker threads (the optimizer above imported torch._dynamo,
+    # whose modules must not keep the group alive): left running, they race the exit and abort it
     distributed.teardown()
+    tasks = Path("/proc/self/task")
+    if tasks.is_dir():
+        threads = [(t / "comm").read_text().strip() for t in tasks.iterdir()]
+        assert not [n for n in threads if n.startswith("pt_gloo")], threads
     print(f"rank {rank}: checks passed")
 
 
