@@ -9,7 +9,8 @@
 # 16,384 x 64) and `levers` (the planner as configured and on the cheapest contacts, their hold
 # rates, the planner in float32). `campaign` and `leg` train the teacher of record in legs
 # (dexhier.training.legs), the first followed by the round objects' physics check; a leg trains
-# LEG_MINUTES (default: two minutes under STEP_TIMEOUT, for start-up and the final checkpoint).
+# LEG_MINUTES (default: STEP_TIMEOUT) and stops in time to checkpoint 10 s before STEP_TIMEOUT,
+# start-up included (--limit-minutes).
 # `checks` runs what the CPU suite cannot: the GPU tests, one NCCL rank, the depth benchmark.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
@@ -19,7 +20,8 @@ out=${OUT:-gpu-out}; mkdir -p "$out"
 export PYTHONUNBUFFERED=1 WANDB_MODE=${WANDB_MODE:-offline}
 groups=${*:-tests env depth train profile}
 limit=${STEP_TIMEOUT:-480}
-leg_minutes=${LEG_MINUTES:-$(( limit / 60 - 2 ))}
+leg_minutes=${LEG_MINUTES:-$(awk "BEGIN {print $limit / 60}")}
+leg_limit=$(awk "BEGIN {print ($limit - 10) / 60}")
 declare -A rc=()
 run() {
   local name=$1; shift
@@ -76,7 +78,7 @@ for g in $groups; do
     campaign)
       # a lease's first call: a leg of the teacher of record into
       # $out/skill_teacher, then the round objects' collision primitives against their hulls (speed and hold)
-      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "$leg_minutes" --work /root/runs/skill_teacher --export "$out/skill_teacher"
+      run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "$leg_minutes" --limit-minutes "$leg_limit" --work /root/runs/skill_teacher --export "$out/skill_teacher"
       run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects --hold-sample 16 --tag round --out "$out" ;;
     checks)
       # what no CPU test covers: the GPU tests, one NCCL rank of the teacher under torchrun, the
@@ -87,7 +89,7 @@ for g in $groups; do
     leg)
       # one more leg of a stage of record (LEG_STAGE, default skill_teacher)
       stage=${LEG_STAGE:-skill_teacher}
-      run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "$leg_minutes" --work "/root/runs/$stage" --export "$out/$stage" ;;
+      run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "$leg_minutes" --limit-minutes "$leg_limit" --work "/root/runs/$stage" --export "$out/$stage" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg)"; exit 2 ;;
   esac
 done

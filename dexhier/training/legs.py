@@ -17,6 +17,11 @@ Usage (from the repository root)::
     python -m dexhier.training.legs skill_teacher --minutes 8
     python -m dexhier.training.legs skill_teacher --minutes 8 --work /root/runs/skill_teacher \\
         --export "$OUT/skill_teacher"          # work outside the tree, copy the record files out
+    python -m dexhier.training.legs skill_teacher --minutes 8 --limit-minutes 9.5   # killed at 10 min
+
+On a machine that kills a command after a fixed time, ``--limit-minutes`` bounds the whole leg:
+start-up (the first kernel compiles of a fresh machine take minutes) counts against it, and
+training stops in time to write the checkpoint and the record.
 
 The stages (``LEG_STAGES``) are the campaign's, named by their record folders: ``skill_teacher``,
 ``skill_student``, ``planner``, ``estimator``, ``baseline`` and ``baseline_estimator``; each
@@ -101,6 +106,7 @@ LEG_STAGES: dict[str, LegStage] = {
 
 FILES = (LATEST, "curve.csv", "config.yaml", "summary.json")
 SMOOTH_ROWS = 10  # rows averaged for the summary's "last" figures and the plateau test
+FINISH_S = 45  # of a leg's hard limit, kept for the final checkpoint, the record files and the exit
 
 
 def _iteration(folder: Path) -> int:
@@ -193,10 +199,19 @@ def write_record(stage: str, work: Path, legs: list[dict]) -> dict:
 
 
 def run_leg(stage: str, *, minutes: float, record: Path, work: Path, preset: str = "full",
-            overrides: tuple[str, ...] = ()) -> dict:
-    """Trains ``stage`` for one leg of ``minutes`` and writes its record files in ``work``."""
+            limit_minutes: float | None = None, overrides: tuple[str, ...] = ()) -> dict:
+    """Trains ``stage`` for one leg of ``minutes`` and writes its record files in ``work``.
+
+    ``limit_minutes`` bounds the whole leg (start-up and the first kernel compiles included):
+    training stops ``FINISH_S`` before it, whatever ``minutes`` says, so a leg under an outside
+    time limit still writes its checkpoint and record."""
     if stage not in LEG_STAGES:
         raise ValueError(f"stage={stage!r} does not train in legs; choose one of {sorted(LEG_STAGES)}")
+    if limit_minutes is not None and 60 * limit_minutes <= 2 * FINISH_S:
+        raise ValueError(f"limit_minutes={limit_minutes} leaves no time to train: the leg keeps {FINISH_S} s of it "
+                         "for its final checkpoint and record; give more than "
+                         f"{2 * FINISH_S / 60:.1f} minutes, or none")
+    t0, wall_start = time.perf_counter(), time.time()
     spec = LEG_STAGES[stage]
     seed_work(record, work)
     old = json.loads((work / "summary.json").read_text()) if (work / "summary.json").exists() else {}
@@ -205,8 +220,9 @@ def run_leg(stage: str, *, minutes: float, record: Path, work: Path, preset: str
     script = Path(__file__).resolve().parents[2] / "experiments" / spec.script
     cmd = [sys.executable, str(script), f"preset={preset}", f"out_dir={work}", "resume=auto",
            f"max_minutes={minutes}", "logger=csv", "progress=false", *spec.overrides, *overrides]
+    if limit_minutes is not None:
+        cmd.append(f"stop_by={wall_start + 60 * limit_minutes - FINISH_S:.0f}")
     print("[dexhier] leg:", " ".join(cmd), flush=True)
-    t0 = time.perf_counter()
     subprocess.run(cmd, check=True)
     wall = time.perf_counter() - t0
     frames_end = int(load_checkpoint(work / LATEST)["frames"])
@@ -229,6 +245,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("stage", choices=sorted(LEG_STAGES))
     p.add_argument("--minutes", type=float, required=True, help="training budget of this leg (wall clock)")
     p.add_argument("--work", type=Path, default=None, help="run folder (default: the record folder itself)")
+    p.add_argument("--limit-minutes", type=float, default=None,
+                   help="hard wall-clock limit of the whole leg, start-up included (training stops in time to "
+                        "checkpoint); for a machine that kills commands after a fixed time")
     p.add_argument("--export", type=Path, default=None, help="also copy the record files here")
     p.add_argument("--preset", default="full")
     p.add_argument("overrides", nargs="*", help="hydra overrides for the stage script (after --)")
@@ -236,7 +255,7 @@ def main(argv: list[str] | None = None) -> None:
     record = record_dir(args.stage)
     work = args.work or record
     summary = run_leg(args.stage, minutes=args.minutes, record=record, work=work, preset=args.preset,
-                      overrides=tuple(args.overrides))
+                      limit_minutes=args.limit_minutes, overrides=tuple(args.overrides))
     if work.resolve() != record.resolve():
         export(work, record)
     if args.export is not None:

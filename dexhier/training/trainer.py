@@ -126,7 +126,12 @@ class LoopConfig:
     resume: str | None = None
     """None, "auto", "latest" or a checkpoint path (see ``checkpoint.resolve_resume``)."""
     max_minutes: float | None = None
-    """Wall-clock budget; the loop checkpoints and stops when it is spent."""
+    """Wall-clock budget of the training loop (start-up not counted); the loop checkpoints and
+    stops when it is spent."""
+    stop_by: float | None = None
+    """Unix time (``time.time()``) after which the loop checkpoints and stops, whichever of this
+    and ``max_minutes`` comes first: a hard end, start-up included, for a process that an outside
+    time limit would otherwise kill before its final checkpoint (training legs set it)."""
     log_every: int = 1
     """Iterations between logged rows (each costs one host sync)."""
     exploration: str = "random"
@@ -260,7 +265,7 @@ def _save(parts: StageParts, run: _Run, iteration: int, curve: list[dict], *, ex
 
 
 # Options a resumed run may change: they steer the run (how long, where to log), not its result.
-RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes", "logger", "progress", "log_every",
+RUN_CONTROL_KEYS = frozenset({"resume", "out_dir", "total_frames", "max_minutes", "stop_by", "logger", "progress", "log_every",
                               "run_name", "wandb_project", "crash_after_iteration", "keep_checkpoints",
                               "video_every", "video_steps", "check_ranks", "dist_timeout_minutes"})
 
@@ -423,7 +428,11 @@ def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, lo
     budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
 
     def budget_spent() -> bool:  # rank 0's clock decides for every rank
-        return budget_s is not None and distributed.rank0_decides(time.perf_counter() - t_start > budget_s)
+        if budget_s is None and loop.stop_by is None:
+            return False
+        spent = (budget_s is not None and time.perf_counter() - t_start > budget_s) or (
+            loop.stop_by is not None and time.time() > loop.stop_by)
+        return distributed.rank0_decides(spent)
 
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not (loop.progress and main))
     stopped, metrics = False, {}
@@ -485,7 +494,9 @@ def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, lo
     finally:
         bar.close()
     if stopped and main:
-        print(f"[dexhier] wall-clock budget of {loop.max_minutes} min spent at iteration {it}/{total}; "
-              f"checkpoint {checkpoint}")
+        budget = " or ".join(([f"{loop.max_minutes} min"] if loop.max_minutes is not None else [])
+                             + ([time.strftime("stop_by %H:%M:%S", time.localtime(loop.stop_by))]
+                                if loop.stop_by is not None else []))
+        print(f"[dexhier] wall-clock budget ({budget}) spent at iteration {it}/{total}; checkpoint {checkpoint}")
     return TrainResult(iterations=it, frames=it * frames_per_batch, curve=curve, checkpoint=checkpoint,
                        stopped_early=stopped)

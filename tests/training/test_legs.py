@@ -7,6 +7,7 @@ import json
 import pytest
 from helpers.stages import typed
 
+from dexhier.training import legs
 from dexhier.training.checkpoint import checkpoint_file, load_checkpoint, save_checkpoint
 from dexhier.training.legs import LEG_STAGES, plateaued
 from dexhier.training.legs import main as leg_main
@@ -33,6 +34,19 @@ def test_two_legs_continue_one_run_and_leave_the_record_files(records, tmp_path)
     assert summary["stop_early"]["plateaued"] is None  # far shorter than the 2e8-frame window
     assert load_checkpoint("teacher")["frames"] == 192  # the record loads by name
     assert json.loads((tmp_path / "out" / "summary.json").read_text()) == summary
+
+
+def test_a_leg_under_a_hard_limit_stops_in_time_to_write_its_record(records, tmp_path, monkeypatch, capfd):
+    """``--limit-minutes`` counts start-up: a limit that start-up alone outlasts still ends the leg
+    after one iteration, checkpointed and recorded, where a kill at the limit would lose it."""
+    with pytest.raises(ValueError, match="limit_minutes=1.0 leaves no time to train"):
+        leg_main(["skill_teacher", "--minutes", "1", "--limit-minutes", "1", "--work", str(tmp_path / "no")])
+    monkeypatch.setattr(legs, "FINISH_S", 0.0)
+    leg_main(["skill_teacher", "--minutes", "5", "--limit-minutes", "0.01", "--preset", "smoke",
+              "--work", str(tmp_path / "leg"), "--", "total_frames=100000"])
+    assert "wall-clock budget (5.0 min or stop_by" in capfd.readouterr().out
+    summary = json.loads((records / "skill_teacher" / "summary.json").read_text())
+    assert summary["iterations"] == 1 and summary["legs"][0]["frames_end"] == summary["frames"] > 0
 
 
 def test_a_record_name_resolves_to_its_folder_and_a_missing_one_says_where_it_looked(records):
