@@ -7,7 +7,9 @@ object variant written in (``Scene.use_variant``), copies the world's ``qpos`` i
 estimated pose as translucent copies of the object or as axes, the commanded axis as an arrow)
 and onto the image (a text line, the depth inset). :func:`write_video` writes MP4 (with the
 ``video`` extra: ``pip install 'dexhier[video]'``) or GIF, :func:`record_rollout` runs a policy
-and writes its video, and :func:`frames_to_video_tensor` hands frames to a TorchRL logger.
+and writes its video, :func:`write_contact_sheet` tiles a few frames of each of several videos
+into one still (for pages that cannot play a video), and :func:`frames_to_video_tensor` hands
+frames to a TorchRL logger.
 
 OpenGL is imported only when a recorder is made (:func:`select_gl_backend` picks the backend),
 so ``dexhier.envs`` and this module import on machines without it.
@@ -616,6 +618,37 @@ def write_video(frames: Sequence[np.ndarray], path: str | os.PathLike, *, fps: f
 
     images = [Image.fromarray(f) for f in frames]
     images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000.0 / fps), loop=0)
+    return path
+
+
+def write_contact_sheet(videos: Sequence[Sequence[np.ndarray]], path: str | os.PathLike, *, columns: int) -> Path:
+    """Writes a PNG with one row per video of ``videos`` (RGB frames ``[H, W, 3]`` uint8, one
+    size for all) and ``columns`` frames of it, evenly spaced from its first frame to its last;
+    returns the path written.
+
+        >>> import tempfile
+        >>> videos = [[np.full((8, 12, 3), i, dtype=np.uint8) for i in range(10)]] * 2
+        >>> path = write_contact_sheet(videos, Path(tempfile.mkdtemp()) / "sheet.png", columns=4)
+        >>> from PIL import Image
+        >>> Image.open(path).size  # (width, height): 4 frames across, 2 rows down
+        (48, 16)
+    """
+    if columns < 1:
+        raise ValueError(f"columns must be >= 1, got {columns}")
+    if not videos:
+        raise ValueError("no videos: record some first")
+    checked = [_checked_frames(v) for v in videos]
+    if len({v[0].shape for v in checked}) > 1:
+        raise ValueError(f"the videos' frames differ in size: {sorted({v[0].shape for v in checked})}")
+    rows = [np.concatenate([v[i] for i in np.linspace(0, len(v) - 1, columns).round().astype(int)], axis=1)
+            for v in checked]
+    from PIL import Image
+
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"write_contact_sheet writes a .png file, got {str(path)!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.concatenate(rows, axis=0)).save(path, optimize=True)
     return path
 
 

@@ -14,7 +14,8 @@ Writes under ``out_dir``: ``skill.csv`` (one row per skill × axis × object, wi
 ``split``), ``skill.md`` (axes × objects per skill and set, speed / TTF, with the set means),
 ``skill.png`` (clipped speed per axis, training vs held-out, a panel per skill) and
 ``skill_<skill>_<axis>.mp4`` (one rendered rollout per axis of the first object set's first
-variant, the commanded axis drawn through the object; GIF without the ``video`` extra).
+variant, the commanded axis drawn through the object; GIF without the ``video`` extra) and
+``skill_<skill>_frames.png`` (a still of those videos: a row of frames per axis).
 
 A checkpoint is a path, a run folder or the name of a checkpoint of record ("teacher",
 "student"); a null checkpoint skips that skill unless ``<skill>.allow_untrained`` is set.

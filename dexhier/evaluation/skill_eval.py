@@ -42,7 +42,7 @@ from dexhier import keys
 from dexhier.config import updated
 from dexhier.envs import RotationConfig
 from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
-from dexhier.envs.video import RolloutRecorder, VideoConfig
+from dexhier.envs.video import RolloutRecorder, VideoConfig, write_contact_sheet
 from dexhier.evaluation.episodes import METRICS
 from dexhier.modules import SkillAsPolicy
 from dexhier.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
@@ -69,7 +69,8 @@ class Skill:
 @dataclass(frozen=True)
 class SkillVideoConfig:
     """The rendered rollout video of each skill per commanded axis (the first object set's first
-    variant), ``skill_<skill>_<axis>.mp4`` (GIF without the ``video`` extra)."""
+    variant), ``skill_<skill>_<axis>.mp4`` (GIF without the ``video`` extra), and a still of
+    them all, ``skill_<skill>_frames.png``."""
 
     enabled: bool = True
     """Write the videos (needs an OpenGL backend for MuJoCo's renderer, see ``dexhier.envs.video``)."""
@@ -79,10 +80,15 @@ class SkillVideoConfig:
     """Pixels of each frame, across."""
     height: int = 360
     """Pixels of each frame, down."""
+    sheet_columns: int = 6
+    """Frames per axis in ``skill_<skill>_frames.png``, a still of every axis's video (one row
+    each, frames evenly spaced over it) for pages that cannot play video; 0: no still."""
 
     def __post_init__(self) -> None:
         if self.steps < 1:
             raise ValueError(f"video.steps must be >= 1, got {self.steps}")
+        if self.sheet_columns < 0:
+            raise ValueError(f"video.sheet_columns must be >= 0 (0: no still), got {self.sheet_columns}")
 
 
 # -- figures ------------------------------------------------------------------------------------
@@ -261,6 +267,10 @@ def evaluate_skill_set(env: RotationConfig, skill: Skill, set_name: str, objects
                              **figures})
         paths = [rec.write(Path(video_dir) / f"skill_{skill.name}_{AXIS_NAMES[a]}.mp4")
                  for rec, a in zip(recorders, axes, strict=True)] if recorders else []
+        if recorders and video.sheet_columns:
+            paths.append(write_contact_sheet([rec.frames for rec in recorders],
+                                             Path(video_dir) / f"skill_{skill.name}_frames.png",
+                                             columns=video.sheet_columns))
         return rows, paths
     finally:
         for recorder in recorders:

@@ -23,6 +23,7 @@ from dexhier.envs.video import (
     VideoConfig,
     frames_to_video_tensor,
     record_rollout,
+    write_contact_sheet,
     write_video,
 )
 from dexhier.rotations import quat_multiply
@@ -254,6 +255,27 @@ def test_gif_when_imageio_ffmpeg_is_missing(tmp_path, monkeypatch):
         write_video(_frames(), tmp_path / "rollout.avi", fps=20.0)
     with pytest.raises(ValueError, match="no frames"):
         write_video([], tmp_path / "rollout.gif", fps=20.0)
+
+
+def test_contact_sheet_tiles_evenly_spaced_frames_one_row_per_video(tmp_path):
+    from PIL import Image
+
+    def video_of(row: int) -> list[np.ndarray]:  # frame k of video `row` is filled with 10 * row + k
+        return [np.full((6, 8, 3), 10 * row + k, dtype=np.uint8) for k in range(10)]
+
+    path = write_contact_sheet([video_of(0), video_of(1)], tmp_path / "sheet.png", columns=4)
+    sheet = np.asarray(Image.open(path))
+    assert sheet.shape == (12, 32, 3)
+    tiles = sheet[::6, ::8, 0].tolist()  # one pixel per tile
+    assert tiles == [[0, 3, 6, 9], [10, 13, 16, 19]]  # first to last frame of each video
+    with pytest.raises(ValueError, match="differ in size"):
+        write_contact_sheet([video_of(0), _frames()], tmp_path / "bad.png", columns=2)
+    with pytest.raises(ValueError, match="columns must be >= 1"):
+        write_contact_sheet([video_of(0)], tmp_path / "bad.png", columns=0)
+    with pytest.raises(ValueError, match=".png"):
+        write_contact_sheet([video_of(0)], tmp_path / "bad.jpg", columns=2)
+    with pytest.raises(ValueError, match="no videos"):
+        write_contact_sheet([], tmp_path / "bad.png", columns=2)
 
 
 def test_csv_logger_takes_the_video_tensor(tmp_path):

@@ -70,9 +70,10 @@ def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
     assert (evaluated / "skill.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     if not has_gl():
         pytest.skip("no OpenGL backend for MuJoCo's renderer: install libegl1 and libgl1-mesa-dri, or libosmesa6")
-    for skill in SKILLS:  # one rendered video per commanded axis
-        videos = sorted(p.name for p in evaluated.glob(f"skill_{skill}_*"))
+    for skill in SKILLS:  # one rendered video per commanded axis, and a still of them all
+        videos = sorted(p.name for p in evaluated.glob(f"skill_{skill}_*") if p.suffix != ".png")
         assert [v.rsplit(".", 1)[0] for v in videos] == sorted(f"skill_{skill}_{a}" for a in AXIS_LABELS), videos
+        assert (evaluated / f"skill_{skill}_frames.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 # -- the figures of hand-made rollouts ------------------------------------------------------------
@@ -214,3 +215,7 @@ def test_the_demo_preset_evaluates_the_teacher_of_record_alone_on_the_cpu(tmp_pa
         ("teacher", "train", "cylinder_square"), ("teacher", "held-out", "lemon")}
     if has_gl():
         assert sorted(p.name for p in out.glob("skill_teacher_*"))[0].startswith("skill_teacher_+z")
+        from PIL import Image
+
+        with Image.open(out / "skill_teacher_frames.png") as still:  # one axis: one row of frames
+            assert still.size == (64 * cfg.video.sheet_columns, 48)
