@@ -17,6 +17,12 @@ Figures per (skill, axis, object), from :func:`skill_figures`:
   over the episodes: a drop in the n-th step gives (n − 1) / T, an episode truncated at its
   full length 1. A step is held if it is in the first episode, the object did not drop in it
   and the physics did not fault in it (a fault ends the episode too, as a failure).
+- ``ttf_grasp``: time in the grasp, as ``ttf`` but ending at the first step after which the
+  object sits more than ``grasp_sag`` (2 cm) below its height at the episode start. The env
+  ends an episode only once the object is off the hand; HORA's ends it as soon as the object
+  sinks below its grasp cache's height band (about this far below its grasps), so this is
+  the hold that HORA's episodes measure, and ``ttf`` − ``ttf_grasp`` is the time spent
+  sagging, on the palm or falling.
 - ``rotate_reward``: the sum of ``("info", "rotate_reward")`` over an episode's held steps,
   averaged over the episodes.
 - ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``: per-step means over the first
@@ -54,7 +60,8 @@ from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # commanded axis ids 0..5
 OBJECT_SETS = {"train": TRAIN_OBJECTS, "held-out": HELDOUT_OBJECTS}
 SKILL_SLOTS = ("teacher", "student")
-FIGURES = ("speed_clipped", "speed", "ttf", "rotate_reward", *METRICS, "sim_faults")
+FIGURES = ("speed_clipped", "speed", "ttf", "ttf_grasp", "rotate_reward", *METRICS, "sim_faults")
+GRASP_SAG = 0.02  # m below the start height at which ttf_grasp counts the grasp as lost
 
 
 @dataclass(frozen=True)
@@ -98,12 +105,14 @@ def angular_velocity(quat: torch.Tensor, next_quat: torch.Tensor, dt: float) -> 
     return quat_to_axis_angle(quat_multiply(next_quat, quat_conjugate(quat))) / dt
 
 
-def skill_figures(data: TensorDictBase, *, control_dt: float, angvel_clip: float) -> dict[str, float]:
+def skill_figures(data: TensorDictBase, *, control_dt: float, angvel_clip: float,
+                  grasp_sag: float = GRASP_SAG) -> dict[str, float]:
     """The figures of the module docstring over the worlds of a rollout ``data`` ``[N, T]``.
 
-    ``data`` holds ``"object_quat"`` and ``"rot_axis"`` (each step's start) and, under
-    ``"next"``, ``"object_quat"``, ``"done"``, ``"terminated"`` and ``("info", name)`` for
-    ``rotate_reward``, ``sim_faults`` and the energy metrics; T is the episode length.
+    ``data`` holds ``"object_pos"``, ``"object_quat"`` and ``"rot_axis"`` (each step's start)
+    and, under ``"next"``, ``"object_pos"``, ``"object_quat"``, ``"done"``, ``"terminated"``
+    and ``("info", name)`` for ``rotate_reward``, ``sim_faults`` and the energy metrics; T is
+    the episode length.
     """
     if data.batch_dims != 2:
         raise ValueError(f"skill_figures needs a rollout of shape [worlds, steps], got {tuple(data.shape)}")
@@ -115,12 +124,15 @@ def skill_figures(data: TensorDictBase, *, control_dt: float, angvel_clip: float
     faults = _per_step(nxt.get(("info", "sim_faults"))) > 0
     kept = first & ~faults
     held = (kept & ~_per_step(nxt.get("terminated"))).float()
+    start_z = data.get(keys.OBJECT_POS)[:, :1, 2]
+    in_grasp = held * (nxt.get(keys.OBJECT_POS)[..., 2] >= start_z - grasp_sag).float().cumprod(1)
     steps = held.sum()  # 0 gives NaN speeds: nothing was held
     reward = _per_step(nxt.get(("info", "rotate_reward")))
     row = {"episodes": int(data.shape[0]),
            "speed_clipped": float((about.clamp(-angvel_clip, angvel_clip) * held).sum() / steps),
            "speed": float((about * held).sum() / steps),
            "ttf": float(held.sum(1).mean() / data.shape[1]),
+           "ttf_grasp": float(in_grasp.sum(1).mean() / data.shape[1]),
            "rotate_reward": float((reward * held).sum(1).mean())}  # fmt: skip
     w = kept.float()
     row.update({m: float((_per_step(nxt.get(("info", m))) * w).sum() / w.sum().clamp_min(1)) for m in METRICS})
@@ -203,8 +215,8 @@ def skill_env(env: RotationConfig, skill: Skill, objects: Sequence[str], num_wor
     return make_env_stack(base, stack, extra=skill_primers(skill.module))
 
 
-_ROOT_KEYS = (keys.OBJECT_QUAT, keys.ROT_AXIS)
-_NEXT_KEYS = (keys.OBJECT_QUAT, keys.DONE, keys.TERMINATED, *(keys.info_key(k) for k in ("rotate_reward", "sim_faults", *METRICS)))
+_ROOT_KEYS = (keys.OBJECT_POS, keys.OBJECT_QUAT, keys.ROT_AXIS)
+_NEXT_KEYS = (keys.OBJECT_POS, keys.OBJECT_QUAT, keys.DONE, keys.TERMINATED, *(keys.info_key(k) for k in ("rotate_reward", "sim_faults", *METRICS)))
 
 
 @torch.no_grad()
@@ -293,23 +305,24 @@ def _mean(values: Sequence[float]) -> float:
 
 
 def write_skill_markdown(rows: list[dict], path: Path) -> Path:
-    """Axes × objects per skill and set, cells ``clipped speed (rad/s) / TTF``; a mean row per
-    set (over its objects) and a mean column (over the axes)."""
+    """Axes × objects per skill and set, cells ``clipped speed (rad/s) / TTF / time in the
+    grasp``; a mean row per set (over its objects) and a mean column (over the axes)."""
     axes = list(dict.fromkeys(r["axis"] for r in rows))
     cell = {(r["skill"], r["split"], r["object"], r["axis"]): r for r in rows}
     head = ["skill", "set", "object", *axes, "mean"]
     lines = ["Cells: speed about the commanded axis k, ω·k clipped as in the rotation reward (rad/s) / "
-             "time-to-fall fraction.", "",
+             "time-to-fall fraction / time-in-grasp fraction (before the object sinks "
+             f"{100 * GRASP_SAG:g} cm below its start).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]  # fmt: skip
+    shown = (("speed_clipped", ".3f"), ("ttf", ".2f"), ("ttf_grasp", ".2f"))
 
-    def fmt(pairs: list[tuple[float, float]]) -> str:
-        return f"{_mean([p[0] for p in pairs]):.3f} / {_mean([p[1] for p in pairs]):.2f}"
+    def fmt(group: list[dict]) -> str:
+        return " / ".join(f"{_mean([r[k] for r in group]):{f}}" for k, f in shown)
 
     for skill, split in dict.fromkeys((r["skill"], r["split"]) for r in rows):
         objects = list(dict.fromkeys(r["object"] for r in rows if (r["skill"], r["split"]) == (skill, split)))
         for name in [*objects, None]:  # None: the set's mean over its objects
-            per_axis = [[(cell[skill, split, o, a]["speed_clipped"], cell[skill, split, o, a]["ttf"])
-                         for o in ([name] if name else objects)] for a in axes]
+            per_axis = [[cell[skill, split, o, a] for o in ([name] if name else objects)] for a in axes]
             cells = [fmt(p) for p in per_axis] + [fmt([x for p in per_axis for x in p])]
             lines.append("| " + " | ".join([skill, split, name or f"**{split} mean**", *cells]) + " |")
     path.write_text("\n".join(lines) + "\n")

@@ -58,7 +58,7 @@ def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
     assert {(r["skill"], r["split"], r["axis"], r["object"]) for r in rows} == {
         (s, split, a, o) for s in SKILLS for a in AXIS_LABELS for split, o in OBJECTS.items()}
     for r in rows:
-        assert 0.0 <= float(r["ttf"]) <= 1.0
+        assert 0.0 <= float(r["ttf_grasp"]) <= float(r["ttf"]) <= 1.0
         assert abs(float(r["speed_clipped"])) <= 0.5 + 1e-6
         assert math.isfinite(float(r["speed"])) and int(r["sim_faults"]) >= 0
         assert all(float(r[m]) >= 0.0 for m in METRICS)
@@ -80,9 +80,11 @@ def test_the_app_writes_a_row_per_skill_axis_and_object(evaluated):
 DT, T = 0.05, 10
 
 
-def _world(omega: torch.Tensor, axis: int, *, end: int | None = None, fault: bool = False) -> TensorDict:
+def _world(omega: torch.Tensor, axis: int, *, end: int | None = None, fault: bool = False,
+           sag: int | None = None) -> TensorDict:
     """A rollout ``[1, T]`` of one world whose object turns at ``omega[t]`` (rad/s, world frame)
     in step t, commanded ``axis``; the episode ends at step index ``end`` by a drop (or a fault).
+    The object sits at its start height, 3 cm lower from the end of step index ``sag`` on.
     Every step's rotate reward is 0.1; the torque is 2 in the first episode, 100 after it."""
     omega = omega.expand(T, 3)
     quats = [torch.tensor([1.0, 0.0, 0.0, 0.0])]
@@ -100,8 +102,13 @@ def _world(omega: torch.Tensor, axis: int, *, end: int | None = None, fault: boo
             torque[end] = 50.0  # computed from a broken state: left out
     info = {"rotate_reward": torch.full((T, 1), 0.1), "sim_faults": faults,
             **{m: torch.ones(T, 1) for m in METRICS}, "torque": torque}  # fmt: skip
-    return TensorDict({"object_quat": q[:-1], "rot_axis": AXES[axis].expand(T, 3),
-                       "next": {"object_quat": q[1:], "done": done, "terminated": terminated, "info": info}},
+    z = torch.full((T + 1,), 0.58)
+    if sag is not None:
+        z[sag + 1:] -= 0.03
+    pos = torch.stack([torch.zeros(T + 1), torch.zeros(T + 1), z], dim=-1)
+    return TensorDict({"object_pos": pos[:-1], "object_quat": q[:-1], "rot_axis": AXES[axis].expand(T, 3),
+                       "next": {"object_pos": pos[1:], "object_quat": q[1:], "done": done, "terminated": terminated,
+                                "info": info}},
                       batch_size=[T]).unsqueeze(0)  # fmt: skip
 
 
@@ -134,6 +141,16 @@ def test_a_drop_at_step_k_ends_the_held_steps():
     assert row["speed"] == pytest.approx(0.3, abs=1e-5) and row["speed_clipped"] == pytest.approx(0.3, abs=1e-5)
     assert row["rotate_reward"] == pytest.approx(0.1 * (k - 1))
     assert row["torque"] == pytest.approx(2.0)  # the first episode's steps, the drop's included
+
+
+def test_time_in_the_grasp_ends_where_the_object_first_sinks_below_its_start():
+    """The object sinks 3 cm in step index 2 and falls off the hand in step index 6: TTF counts
+    6 held steps, the time in the grasp 2 (HORA's episode would have ended at the sag)."""
+    row = _figures(_world(0.3 * Z, 4, end=6, sag=2))
+    assert row["ttf"] == pytest.approx(6 / T) and row["ttf_grasp"] == pytest.approx(2 / T)
+    assert _figures(_world(0.3 * Z, 4))["ttf_grasp"] == 1.0  # held at its height throughout
+    # a 3 cm sag is within a 4 cm band: still in the grasp
+    assert skill_figures(_world(0.3 * Z, 4, sag=2), control_dt=DT, angvel_clip=0.5, grasp_sag=0.04)["ttf_grasp"] == 1.0
 
 
 def test_a_fault_ends_the_episode_and_its_step_is_left_out():
