@@ -11,7 +11,8 @@
 # (dexhier.training.legs), the first followed by the round objects' physics check; a leg trains
 # LEG_MINUTES (default: STEP_TIMEOUT) and stops in time to checkpoint 10 s before STEP_TIMEOUT,
 # start-up included (--limit-minutes).
-# `checks` runs what the CPU suite cannot: the GPU tests, one NCCL rank, the depth benchmark.
+# `candidate` trains a fresh teacher with the episode ending at a 2 cm sag (DROP_DEPTH) beside
+# the record, for the comparison of terminations. `checks` runs what the CPU suite cannot: the GPU tests, one NCCL rank, the depth benchmark.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
 # the groups. DEXHIER_GIT_REV=<rev> names the revision where the tree has no .git.
@@ -90,7 +91,16 @@ for g in $groups; do
       # one more leg of a stage of record (LEG_STAGE, default skill_teacher)
       stage=${LEG_STAGE:-skill_teacher}
       run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "$leg_minutes" --limit-minutes "$leg_limit" --work "/root/runs/$stage" --export "$out/$stage" ;;
-    *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg)"; exit 2 ;;
+    candidate)
+      # a fresh teacher beside the record whose episodes end once the object sinks DROP_DEPTH
+      # (m, default 0.02) below its start, as HORA's end below its grasps' height band; it
+      # resumes in the next call, and its checkpoint, curve and config go to $out
+      cand=/root/runs/teacher_drop_depth
+      run teacher_drop_depth python experiments/train_skill_teacher.py preset=full out_dir="$cand" resume=auto \
+        max_minutes="$leg_minutes" stop_by="$(( $(date +%s) + limit - 55 ))" logger=csv progress=false \
+        env.drop_depth="${DROP_DEPTH:-0.02}"
+      mkdir -p "$out/teacher_drop_depth" && cp "$cand"/latest.pt "$cand"/curve.csv "$cand"/config.yaml "$out/teacher_drop_depth/" ;;
+    *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg candidate)"; exit 2 ;;
   esac
 done
 if [ ${#rc[@]} -eq 0 ]; then echo "no step ran: STEPS=\"${STEPS:-}\" names none of the groups' steps ($groups)"; exit 2; fi
