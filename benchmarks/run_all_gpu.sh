@@ -12,7 +12,8 @@
 # LEG_MINUTES (default: STEP_TIMEOUT) and stops in time to checkpoint 10 s before STEP_TIMEOUT,
 # start-up included (--limit-minutes).
 # `candidate` trains a fresh teacher with the episode ending at a 2 cm sag (DROP_DEPTH) beside
-# the record, for the comparison of terminations. `checks` runs what the CPU suite cannot: the GPU tests, one NCCL rank, the depth benchmark.
+# the record, for the comparison of terminations. `checks` runs what the CPU suite cannot: the
+# GPU tests, one NCCL rank, the depth benchmark.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
 # the groups. DEXHIER_GIT_REV=<rev> names the revision where the tree has no .git.
