@@ -633,6 +633,9 @@ def write_contact_sheet(videos: Sequence[Sequence[np.ndarray]], path: str | os.P
         >>> Image.open(path).size  # (width, height): 4 frames across, 2 rows down
         (48, 16)
     """
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"write_contact_sheet writes a .png file, got {str(path)!r}")
     if columns < 1:
         raise ValueError(f"columns must be >= 1, got {columns}")
     if not videos:
@@ -644,9 +647,6 @@ def write_contact_sheet(videos: Sequence[Sequence[np.ndarray]], path: str | os.P
             for v in checked]
     from PIL import Image
 
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise ValueError(f"write_contact_sheet writes a .png file, got {str(path)!r}")
     path.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(np.concatenate(rows, axis=0)).save(path, optimize=True)
     return path

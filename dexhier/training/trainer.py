@@ -425,14 +425,13 @@ def train(parts: StageParts, loop: LoopConfig, *, config: dict | None = None, lo
         (Path(loop.out_dir) / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(run.config)))
     frames_per_batch = run.frames_per_batch
     total, it, t_start = run.iterations, start, time.perf_counter()
-    budget_s = None if loop.max_minutes is None else 60.0 * loop.max_minutes
+    # one deadline on the loop's clock: the sooner of max_minutes from now and stop_by
+    ends = ([t_start + 60.0 * loop.max_minutes] if loop.max_minutes is not None else []) + (
+        [t_start + loop.stop_by - time.time()] if loop.stop_by is not None else [])
+    deadline = min(ends, default=None)
 
     def budget_spent() -> bool:  # rank 0's clock decides for every rank
-        if budget_s is None and loop.stop_by is None:
-            return False
-        spent = (budget_s is not None and time.perf_counter() - t_start > budget_s) or (
-            loop.stop_by is not None and time.time() > loop.stop_by)
-        return distributed.rank0_decides(spent)
+        return deadline is not None and distributed.rank0_decides(time.perf_counter() > deadline)
 
     bar = tqdm(total=total, initial=start, desc=Path(loop.out_dir).name, disable=not (loop.progress and main))
     stopped, metrics = False, {}
