@@ -19,6 +19,8 @@ variant, the commanded axis drawn through the object; GIF without the ``video`` 
 
 A checkpoint is a path, a run folder or the name of a checkpoint of record ("teacher",
 "student"); a null checkpoint skips that skill unless ``<skill>.allow_untrained`` is set.
+``hold=true`` adds the zero-action reference ``hold`` to the table: the grasps left to
+themselves, which a skill's time-to-fall should beat.
 Config: :class:`EvaluateSkillConfig`, registered with hydra as ``evaluate_skill_defaults``.
 """
 
@@ -83,6 +85,9 @@ class EvaluateSkillConfig:
     """The teacher: a ``train_skill_teacher`` checkpoint (null skips it, unless ``allow_untrained``)."""
     student: StudentSource = field(default_factory=StudentSource)
     """The student: a ``distill_skill`` checkpoint (null skips it, unless ``allow_untrained``)."""
+    hold: bool = False
+    """Also run the zero-action reference ``hold`` (the grasp's joint targets kept, no skill):
+    how long the grasps hold on their own, the bar for a skill's time-to-fall."""
     video: SkillVideoConfig = field(default_factory=SkillVideoConfig)
     """The rendered videos, one per skill and axis."""
     env: RotationConfig = env_section(RotationConfig, **SET_BY_EVALUATION)
@@ -104,7 +109,7 @@ def run_evaluate_skill(composed: Any) -> Path:
     device, out = check_device(cfg.device), Path(cfg.out_dir)
     torch.manual_seed(cfg.seed)
     sets = object_sets(list(cfg.object_sets), None if cfg.objects is None else list(cfg.objects))
-    skills = load_skills({"teacher": cfg.teacher, "student": cfg.student}, device=device)
+    skills = load_skills({"teacher": cfg.teacher, "student": cfg.student}, device=device, hold=cfg.hold)
     plt = pyplot(cfg.plots)
     out.mkdir(parents=True, exist_ok=True)
     rows = []

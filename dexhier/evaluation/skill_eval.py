@@ -28,6 +28,9 @@ Figures per (skill, axis, object), from :func:`skill_figures`:
 - ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``: per-step means over the first
   episodes, faulted steps left out (as ``dexhier.evaluation.episodes.episode_figures``).
 - ``sim_faults``: faulted steps within the first episodes; ``episodes``: worlds in the group.
+
+Beside the trained skills, the ``hold`` reference (:class:`dexhier.modules.HoldSkill`, zero
+actions) gives the same figures for grasps left to themselves.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ from dexhier.envs import RotationConfig
 from dexhier.envs.objects import HELDOUT_OBJECTS, TRAIN_OBJECTS, make_object
 from dexhier.envs.video import RolloutRecorder, VideoConfig, write_contact_sheet
 from dexhier.evaluation.episodes import METRICS
-from dexhier.modules import SkillAsPolicy
+from dexhier.modules import HoldSkill, SkillAsPolicy
 from dexhier.rotations import quat_conjugate, quat_multiply, quat_to_axis_angle
 from dexhier.stages.hierarchy import skill_primers
 from dexhier.stages.skills import StudentSource, TeacherSource, history_steps_of, load_skill
@@ -60,17 +63,21 @@ from dexhier.training.env_stack import EnvStackConfig, make_env_stack
 AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # commanded axis ids 0..5
 OBJECT_SETS = {"train": TRAIN_OBJECTS, "held-out": HELDOUT_OBJECTS}
 SKILL_SLOTS = ("teacher", "student")
+HOLD = "hold"  # the zero-action reference (``HoldSkill``)
 FIGURES = ("speed_clipped", "speed", "ttf", "ttf_grasp", "rotate_reward", *METRICS, "sim_faults")
 GRASP_SAG = 0.02  # m below the start height at which ttf_grasp counts the grasp as lost
 
 
 @dataclass(frozen=True)
 class Skill:
-    """A skill under evaluation: its slot (teacher | student), module and checkpoint spec."""
+    """A skill under evaluation: its slot (teacher | student | hold), module, checkpoint spec
+    (empty for ``hold``), the joint-history length it reads and whether it sees depth."""
 
     name: str
     module: TensorDictModuleBase
     spec: dict
+    joint_history: int
+    depth: bool
 
 
 @dataclass(frozen=True)
@@ -185,9 +192,11 @@ def world_axes(axes: Sequence[int], variants: int, episodes_per_variant: int) ->
     return torch.tensor(list(axes), dtype=torch.long)[slot]
 
 
-def load_skills(slots: Mapping[str, TeacherSource | StudentSource], *, device: torch.device) -> list[Skill]:
+def load_skills(slots: Mapping[str, TeacherSource | StudentSource], *, device: torch.device,
+                hold: bool = False) -> list[Skill]:
     """The skills of the ``teacher`` / ``student`` sections: a null checkpoint skips the slot, or
-    with ``allow_untrained`` gives an untrained random skill (smoke runs)."""
+    with ``allow_untrained`` gives an untrained random skill (smoke runs). ``hold`` adds the
+    zero-action reference last."""
     skills = []
     for name in SKILL_SLOTS:
         slot = slots[name]
@@ -198,9 +207,11 @@ def load_skills(slots: Mapping[str, TeacherSource | StudentSource], *, device: t
         if spec["kind"] != name:
             raise ValueError(f"{name}.checkpoint={slot.checkpoint} holds a {spec['kind']} skill; "
                              f"pass it as {spec['kind']}.checkpoint")
-        skills.append(Skill(name, module.eval(), spec))
+        skills.append(Skill(name, module.eval(), spec, joint_history=history_steps_of(spec), depth=name == "student"))
+    if hold:
+        skills.append(Skill(HOLD, HoldSkill().to(device), {}, joint_history=1, depth=False))
     if not skills:
-        raise ValueError("no skill to evaluate: set teacher.checkpoint and/or student.checkpoint "
+        raise ValueError("no skill to evaluate: set teacher.checkpoint and/or student.checkpoint, or hold=true "
                          "(or <skill>.allow_untrained=true for a smoke run)")
     return skills
 
@@ -209,9 +220,9 @@ def skill_env(env: RotationConfig, skill: Skill, objects: Sequence[str], num_wor
               device: torch.device, seed: int):
     """The rotation env of ``env`` for ``skill`` on ``objects`` with ``num_worlds`` worlds: depth
     for the student, the skill's joint history and primers (as its training stage builds them)."""
-    opts = {"num_worlds": num_worlds, "depth": skill.spec["kind"] == "student", "scene": {"objects": list(objects)}}
+    opts = {"num_worlds": num_worlds, "depth": skill.depth, "scene": {"objects": list(objects)}}
     base = make_env(updated(env, opts), device=str(device), seed=seed)
-    stack = EnvStackConfig(joint_history=history_steps_of(skill.spec))
+    stack = EnvStackConfig(joint_history=skill.joint_history)
     return make_env_stack(base, stack, extra=skill_primers(skill.module))
 
 

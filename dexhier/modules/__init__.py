@@ -31,7 +31,7 @@ from dexhier.modules.planner import (
     make_planner_critic,
 )
 from dexhier.modules.planner_inputs import PLANNER_INPUT_SETS, PlannerConfig, PlannerFeatures
-from dexhier.modules.skill_policy import SkillAsPolicy, make_skill_ppo_actor
+from dexhier.modules.skill_policy import HoldSkill, SkillAsPolicy, make_skill_ppo_actor
 from dexhier.modules.skill_student import StudentConfig, StudentSkill, history_bytes
 from dexhier.modules.skill_teacher import (
     TeacherConfig,
@@ -45,7 +45,7 @@ from dexhier.modules.transformer import SequenceEncoder
 __all__ = [
     "PLANNER_INPUT_SETS", "BaselineCritic", "DeployablePolicy",
     "DepthEncoder", "DepthEncoderConfig", "EstimateFedActor", "EstimatorConfig", "FromScratchConfig", "FromScratchNet",
-    "HeuristicPlanner", "HierarchicalPolicy", "IndependentNormal", "LearnedScale", "PlannerConfig",
+    "HeuristicPlanner", "HierarchicalPolicy", "HoldSkill", "IndependentNormal", "LearnedScale", "PlannerConfig",
     "PlannerFeatures", "PlannerNet", "PlannerStateHeuristic", "PlannerStateSource", "SequenceEncoder", "SkillAsPolicy", "StateEstimator",
     "StudentConfig", "StudentSkill", "SyncFreeCategorical", "TeacherConfig", "TeacherSkill", "TeacherSkillNet",
     "build_mlp", "combine_actions", "export_policy", "history_bytes",

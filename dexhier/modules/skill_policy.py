@@ -5,7 +5,8 @@ Gaussian PPO actor: the skill writes its mean to ``("skill", "action")``, a lear
 state-independent std is written to ``("skill", "scale")`` and the actor samples ``"action"``
 [B, 16] with ``"action_log_prob"`` [B]. Under ``ExplorationType.DETERMINISTIC`` the action is
 the mean. :class:`SkillAsPolicy` applies a skill's own action, clamped to the action bounds
-(the rollouts of distillation and of the skill evaluation).
+(the rollouts of distillation and of the skill evaluation). :class:`HoldSkill` is the reference
+that does nothing: its zero action keeps the joint targets where the grasp put them.
 
 Example:
     >>> import torch
@@ -23,6 +24,7 @@ Example:
 
 from __future__ import annotations
 
+import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from tensordict.utils import NestedKey
@@ -80,4 +82,24 @@ class SkillAsPolicy(TensorDictModuleBase):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         self.skill(tensordict)
         tensordict.set(keys.ACTION, tensordict.get(keys.SKILL_ACTION).clamp(-1.0, 1.0))
+        return tensordict
+
+
+class HoldSkill(TensorDictModuleBase):
+    """The zero-action reference skill: ``("skill", "action")`` = 0, so the env's joint targets
+    (moved by ``action * action_scale`` per step) stay at the episode's grasp.
+
+    It measures how long the grasps hold on their own under the env's randomization and pushes,
+    the bar a trained skill's hold is read against.
+
+    in_keys: ``"joint_pos"`` [B, 16] (for the batch shape and device); out_keys:
+    ``("skill", "action")`` [B, 16].
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.in_keys, self.out_keys = [keys.JOINT_POS], [keys.SKILL_ACTION]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set(keys.SKILL_ACTION, torch.zeros_like(tensordict.get(keys.JOINT_POS)))
         return tensordict

@@ -12,7 +12,10 @@ import torch
 from helpers import has_gl
 from helpers.stages import composed, typed
 from tensordict import TensorDict
+from torchrl.envs.utils import step_mdp
 
+from dexhier import keys
+from dexhier.envs import RotationConfig
 from dexhier.envs.rotation import AXES
 from dexhier.evaluation.episodes import METRICS
 from dexhier.evaluation.evaluate_skill import run_evaluate_skill
@@ -21,9 +24,11 @@ from dexhier.evaluation.skill_eval import (
     OBJECT_SETS,
     load_skills,
     object_sets,
+    skill_env,
     skill_figures,
     world_axes,
 )
+from dexhier.modules import SkillAsPolicy
 from dexhier.rotations import axis_angle_to_quat, quat_multiply
 from dexhier.stages.skills import StudentSource, TeacherSource
 
@@ -31,7 +36,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning", "ignore::FutureWa
 
 AXIS_IDS, AXIS_LABELS = [0, 5], ["+x", "-z"]
 OBJECTS = {"train": "cylinder_square", "held-out": "tiny_cube"}
-SKILLS = ("teacher", "student")
+SKILLS = ("teacher", "student", "hold")
 STEPS, VIDEO_STEPS = 4, 2
 
 
@@ -41,10 +46,11 @@ def _compose(*overrides: str):
 
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory) -> Path:
-    """One tiny run of the app: random teacher and student, 2 axes, 1 object per set, 4 steps."""
+    """One tiny run of the app: random teacher and student and the zero-action reference, 2 axes, 1
+    object per set, 4 steps."""
     out = tmp_path_factory.mktemp("evaluate_skill")
     run_evaluate_skill(_compose(
-        f"out_dir={out}", "progress=false", "plots=true", f"axes={AXIS_IDS}", f"episode_length={STEPS}",
+        f"out_dir={out}", "progress=false", "plots=true", "hold=true", f"axes={AXIS_IDS}", f"episode_length={STEPS}",
         f"objects=[{','.join(OBJECTS.values())}]", f"video.steps={VIDEO_STEPS}", "video.width=64",
         "video.height=48", f"video.enabled={has_gl()}"))  # fmt: skip
     return out
@@ -196,7 +202,7 @@ def test_object_sets_keep_the_chosen_objects_and_refuse_strays():
 
 def test_full_preset_runs_hora_episodes_on_both_whole_sets():
     cfg = typed("evaluate_skill", "preset=full")
-    assert cfg.device == "cuda" and cfg.env.episode_length == 400 and not cfg.env.stagger_episodes
+    assert cfg.device == "cuda" and cfg.env.episode_length == 400 and not cfg.env.stagger_episodes and cfg.hold
     assert cfg.env.joint_noise == 0.005 and list(cfg.axes) == list(range(6))
     assert object_sets(list(cfg.object_sets), cfg.objects) == OBJECT_SETS
     assert typed("evaluate_skill", "episode_length=7").env.episode_length == 7  # the env follows the top key
@@ -208,6 +214,29 @@ def test_a_null_checkpoint_skips_its_skill_and_none_left_raises():
     slots = {"teacher": TeacherSource(), "student": StudentSource()}
     with pytest.raises(ValueError, match="no skill to evaluate"):
         load_skills(slots, device=torch.device("cpu"))
+    assert [s.name for s in load_skills(slots, device=torch.device("cpu"), hold=True)] == ["hold"]
+
+
+def test_the_hold_reference_keeps_the_joint_targets_of_the_grasp():
+    (hold,) = load_skills({"teacher": TeacherSource(), "student": StudentSource()}, device=torch.device("cpu"), hold=True)
+    stack = skill_env(RotationConfig(), hold, ["cylinder_square"], 4, device=torch.device("cpu"), seed=0)
+    try:
+        td = stack.reset()
+        grasp = td.get(keys.JOINT_TARGET).clone()
+        policy = SkillAsPolicy(hold.module)
+        targets = []
+        for _ in range(3):
+            td = policy(td)
+            assert torch.equal(td.get(keys.ACTION), torch.zeros(4, 16))
+            td = step_mdp(stack.step(td))
+            targets.append(td.get(keys.JOINT_TARGET).clone())
+        # the first step clamps the grasp's targets to the joint limits (a cached grasp may sit a
+        # hair outside them); after that they do not move
+        assert torch.allclose(targets[0], grasp, atol=5e-3)
+        assert torch.equal(targets[1], targets[0]) and torch.equal(targets[2], targets[0])
+        assert not torch.equal(td.get(keys.JOINT_POS), targets[0])  # the hand still moves under the object's load
+    finally:
+        stack.close()
 
 
 def test_the_demo_preset_evaluates_the_teacher_of_record_alone_on_the_cpu(tmp_path, monkeypatch):
