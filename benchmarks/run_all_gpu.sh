@@ -11,8 +11,8 @@
 # (dexhier.training.legs), the first followed by the round objects' physics check; a leg trains
 # LEG_MINUTES (default: STEP_TIMEOUT) and stops in time to checkpoint 10 s before STEP_TIMEOUT,
 # start-up included (--limit-minutes).
-# `candidate` trains a fresh teacher with the episode ending at a 2 cm sag (DROP_DEPTH) beside
-# the record, for the comparison of terminations. `checks` runs what the CPU suite cannot: the
+# `candidate` trains a fresh teacher beside the record with the overrides CANDIDATE_OVERRIDES
+# (named CANDIDATE), for an A/B against it at equal frames. `checks` runs what the CPU suite cannot: the
 # GPU tests, one NCCL rank, the depth benchmark.
 # Each step runs even if an earlier one failed, under its own time limit (STEP_TIMEOUT seconds,
 # default 480); the summary lists the exit codes. STEPS="name ..." runs only the named steps of
@@ -93,14 +93,15 @@ for g in $groups; do
       stage=${LEG_STAGE:-skill_teacher}
       run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "$leg_minutes" --limit-minutes "$leg_limit" --work "/root/runs/$stage" --export "$out/$stage" ;;
     candidate)
-      # a fresh teacher beside the record whose episodes end once the object sinks DROP_DEPTH
-      # (m, default 0.02) below its start, as HORA's end below its grasps' height band; it
-      # resumes in the next call, and its checkpoint, curve and config go to $out
-      cand=/root/runs/teacher_drop_depth
-      run teacher_drop_depth python experiments/train_skill_teacher.py preset=full out_dir="$cand" resume=auto \
+      # a fresh teacher beside the record, trained with the hydra overrides CANDIDATE_OVERRIDES
+      # (default: elliptic friction cones with impratio 10) in /root/runs/teacher_$CANDIDATE; it
+      # resumes in the next call, and its checkpoint, curve and config go to $out/teacher_$CANDIDATE
+      name=teacher_${CANDIDATE:-elliptic}; cand=/root/runs/$name
+      # shellcheck disable=SC2086  # the overrides are words on purpose
+      run "$name" python experiments/train_skill_teacher.py preset=full out_dir="$cand" resume=auto \
         max_minutes="$leg_minutes" stop_by="$(( $(date +%s) + limit - 55 ))" logger=csv progress=false \
-        env.drop_depth="${DROP_DEPTH:-0.02}"
-      mkdir -p "$out/teacher_drop_depth" && cp "$cand"/latest.pt "$cand"/curve.csv "$cand"/config.yaml "$out/teacher_drop_depth/" ;;
+        ${CANDIDATE_OVERRIDES:-env.scene.cone=elliptic env.scene.impratio=10}
+      mkdir -p "$out/$name" && cp "$cand"/latest.pt "$cand"/curve.csv "$cand"/config.yaml "$out/$name/" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg candidate)"; exit 2 ;;
   esac
 done

@@ -45,6 +45,8 @@ VARIANTS: dict[str, dict] = {
     "njmax_128": {"njmax": 128, "nconmax": 28},
     "tol_iter": {"ccd_tolerance": 1e-4, "ccd_iterations": 12},
     "tol_iter_no_multiccd": {"ccd_tolerance": 1e-4, "ccd_iterations": 12, "multiccd": False},
+    # elliptic friction cones, friction rows 10x stiffer than the normal: less creep in a grasp
+    "elliptic_impratio_10": {"cone": "elliptic", "impratio": 10.0},
 }
 
 
@@ -119,6 +121,8 @@ def measure(name: str, args: argparse.Namespace, *, warmup: int, iters: int, sam
         "self_collision": scene.hand.self_collision,
         "hull_vertices": scene.hull_vertices,
         "round_primitives": scene.round_primitives,
+        "cone": scene.cone,
+        "impratio": scene.impratio,
         "group_candidates": env.sim.group_candidates,
         "env_control_steps_per_s": args.worlds / t_env,
         "raw_control_steps_per_s": args.worlds / t_raw,

@@ -255,7 +255,8 @@ def validate_grasps(cache: GraspCache, scene_cfg: SceneConfig, *, hold_steps: in
                                                 "box_box_primitive": scene_cfg.box_box_primitive,
                                                 "self_collision": scene_cfg.hand.self_collision,
                                                 "hull_vertices": scene_cfg.hull_vertices,
-                                                "round_primitives": scene_cfg.round_primitives}}
+                                                "round_primitives": scene_cfg.round_primitives,
+                                                "cone": scene_cfg.cone, "impratio": scene_cfg.impratio}}
     if earlier:
         settings["validated_before"] = earlier
     return GraspCache(grasps, {k: cache.scales[k] for k in grasps}, settings)

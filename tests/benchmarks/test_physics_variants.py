@@ -47,3 +47,13 @@ def test_the_hull_variant_turns_the_round_primitives_off():
     assert physics_variants.scene_for(physics_variants.VARIANTS["default"]).round_primitives
     hulls = physics_variants.scene_for(physics_variants.VARIANTS["hull_round_objects"])
     assert hulls.round_primitives is False and hulls.objects == physics_variants.SceneConfig().objects
+
+
+def test_the_elliptic_variant_reaches_the_model_options():
+    import mujoco
+
+    from dexhier.envs.scene import build_scene
+
+    scene = physics_variants.scene_for(physics_variants.VARIANTS["elliptic_impratio_10"])
+    opt = build_scene(scene).mjm.opt
+    assert opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and opt.impratio == 10.0
