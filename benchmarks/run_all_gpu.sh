@@ -78,10 +78,11 @@ for g in $groups; do
       run physics_hold python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default no_multiccd_no_self_collision ungrouped_candidates --hold-sample 8 --tag hold --out "$out"
       run train_planner_fp32 python benchmarks/train_throughput.py --device cuda --num-worlds 16384 --stages planner --depth --skill-autocast none --no-tf32 --out "$out/planner-fp32" ;;
     campaign)
-      # a lease's first call: a leg of the teacher of record into
-      # $out/skill_teacher, then the round objects' collision primitives against their hulls (speed and hold)
+      # a lease's first call: a leg of the teacher of record into $out/skill_teacher, then the
+      # round objects' collision primitives against their hulls and the elliptic friction cones
+      # against the default pyramidal ones (speed and hold; STEPS=physics_round runs it alone)
       run teacher_leg python -m dexhier.training.legs skill_teacher --minutes "$leg_minutes" --limit-minutes "$leg_limit" --work /root/runs/skill_teacher --export "$out/skill_teacher"
-      run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects --hold-sample 16 --tag round --out "$out" ;;
+      run physics_round python benchmarks/physics_variants.py --device cuda --worlds 16384 --variants default hull_round_objects elliptic_impratio_10 --hold-sample 16 --tag round --out "$out" ;;
     checks)
       # what no CPU test covers: the GPU tests, one NCCL rank of the teacher under torchrun, the
       # depth renderer's speed and accuracy
