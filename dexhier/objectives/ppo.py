@@ -14,8 +14,9 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    ``LazyTensorStorage`` on the batch's device, holding only the keys the loss reads),
    advantages standardised over the batch (HORA) or per minibatch, clipped value loss, global gradient clipping and,
    optionally, HORA's adaptive-KL rate, stepped once per epoch on the epoch's mean ``"kl"``
-   (``SyncFreeClipPPOLoss``; HORA measures its KL against the previous epoch's policy,
-   here it is against the collecting one).
+   (``SyncFreeClipPPOLoss``): against the collecting policy by default, or, with
+   ``kl_reference="epoch"``, HORA's, against the policy at the start of the epoch (its Gaussian
+   on every row of the batch, one forward pass per epoch outside the minibatch step).
 
 With ``config.cuda_graph`` the minibatch step is captured once (``tensordict.nn.CudaGraphModule``,
 after one eager warm-up step) and replayed: the step is a few hundred small kernels whose
@@ -50,7 +51,7 @@ from torchrl.objectives.value import GAE
 from dexhier import distributed
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
 from dexhier.objectives.ppo_config import PPOConfig
-from dexhier.objectives.ppo_loss import SyncFreeClipPPOLoss
+from dexhier.objectives.ppo_loss import KL_REF_LOC, KL_REF_SCALE, SyncFreeClipPPOLoss, gaussian_head
 from dexhier.objectives.value_norm import (
     NORM_TARGET,
     NORM_VALUE,
@@ -59,7 +60,7 @@ from dexhier.objectives.value_norm import (
     RunningMeanStd,
 )
 
-_LOGGED = ("kl", "kl_approx", "clip_fraction", "entropy", "explained_variance")
+_LOGGED = ("kl", "kl_collect", "kl_approx", "clip_fraction", "entropy", "explained_variance")
 
 
 def make_ppo_loss(actor: TensorDictModuleBase, critic: TensorDictModuleBase, config: PPOConfig, *,
@@ -167,9 +168,16 @@ class PPOLearner:
         steps = self.config.epochs * self.minibatches_per_epoch
         step = self._graph_step() if self.config.cuda_graph else self.minibatch_step
         for _ in range(self.config.epochs):
+            reference = self._policy_gaussian() if self.config.kl_reference == "epoch" else None
             epoch_kl = 0.0
             for _ in range(self.minibatches_per_epoch):
-                row = step(self.buffer.sample())
+                if reference is None:
+                    minibatch = self.buffer.sample()
+                else:  # each row with the policy it had at the start of this epoch
+                    minibatch, info = self.buffer.sample(return_info=True)
+                    minibatch.set(KL_REF_LOC, reference[0][info["index"]])
+                    minibatch.set(KL_REF_SCALE, reference[1][info["index"]])
+                row = step(minibatch)
                 epoch_kl = epoch_kl + row["kl"]
                 for k, v in row.items():
                     sums[k] = sums.get(k, 0.0) + v
@@ -181,6 +189,15 @@ class PPOLearner:
         metrics["advantage_std"] = batch.get("advantage").std()
         metrics["value_target_mean"] = batch.get("value_target").mean()
         return metrics
+
+    @torch.no_grad()
+    def _policy_gaussian(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The current policy's Gaussian (loc, scale) [frames, A] on every row of the buffer,
+        in minibatch-sized chunks (the reference of ``kl_reference="epoch"``)."""
+        data, size = self.buffer.storage[:len(self.buffer)], self.config.minibatch_size
+        heads = [gaussian_head(self.loss.actor_network.get_dist(data[i:i + size].clone(False)))
+                 for i in range(0, data.shape[0], size)]
+        return torch.cat([h.loc for h in heads]), torch.cat([h.scale for h in heads])
 
     def minibatch_step(self, minibatch: TensorDictBase) -> dict[str, torch.Tensor]:
         """Loss, backward, clipping and the optimizer step on one minibatch; its metrics.

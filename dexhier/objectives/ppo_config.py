@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 ADVANTAGE_NORM_SCOPES = ("batch", "minibatch")
+KL_REFERENCES = ("collect", "epoch")
 
 
 @dataclass
@@ -14,8 +15,11 @@ class PPOConfig:
     Args:
         lr: initial Adam learning rate.
         adaptive_kl: adapt the learning rate to ``target_kl`` after every epoch (HORA's rule,
-            see ``adaptive_lr.AdaptiveKLLearningRate``; its KL is measured against the
-            collecting policy, HORA's against the previous epoch's); off: constant ``lr``.
+            see ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
+        kl_reference: the policy the schedule's KL is measured from. ``"collect"``: the
+            collecting policy, a sampled estimate that grows over the epochs of an update.
+            ``"epoch"`` (HORA): the policy at the start of the epoch, the analytic KL of the
+            Gaussian action (one Gaussian head only), which measures each epoch's change alone.
         target_kl: the KL the schedule aims for.
         kl_lr_factor: the schedule's step: the rate is divided by it above 2·target and
             multiplied by it below target/2 (HORA: 1.5).
@@ -44,6 +48,7 @@ class PPOConfig:
 
     lr: float = 5e-3
     adaptive_kl: bool = True
+    kl_reference: str = "collect"
     target_kl: float = 0.02
     kl_lr_factor: float = 1.5
     lr_min: float = 1e-6
@@ -86,6 +91,8 @@ class PPOConfig:
         if self.advantage_norm_scope not in ADVANTAGE_NORM_SCOPES:
             raise ValueError(f"PPOConfig.advantage_norm_scope={self.advantage_norm_scope!r}; choose one of "
                              f"{ADVANTAGE_NORM_SCOPES}")
+        if self.kl_reference not in KL_REFERENCES:
+            raise ValueError(f"PPOConfig.kl_reference={self.kl_reference!r}; choose one of {KL_REFERENCES}")
         if self.value_norm_momentum > 1:
             raise ValueError(f"PPOConfig.value_norm_momentum must be <= 1, got {self.value_norm_momentum}")
         coeffs = self.entropy_coeff.values() if isinstance(self.entropy_coeff, dict) else [self.entropy_coeff]

@@ -14,8 +14,8 @@ entropies are used as they are (a Categorical's and a Normal's are finite wherev
 network's outputs are), and the weights multiply as Python floats. Distributions without an
 analytic entropy keep TorchRL's sampled estimate.
 
-Two outputs are added (HORA's, which TorchRL lacks): ``"kl"``, a non-negative KL estimate for
-the adaptive rate (see :meth:`SyncFreeClipPPOLoss.forward`), and, with ``bounds_coeff > 0``,
+Two outputs are added (HORA's, which TorchRL lacks): ``"kl"``, a non-negative KL for the
+adaptive rate (see :meth:`SyncFreeClipPPOLoss.forward`), and, with ``bounds_coeff > 0``,
 ``"loss_bounds"``: ``bounds_coeff · mean Σ relu(|μ| − bound)²`` over the means μ of the
 Gaussian heads, which keeps unbounded means near the env's [-1, 1] action box. (HORA's own
 code clamps both sides with ``clamp_max``, so it pulls every mean towards +1.1; this is the
@@ -49,6 +49,20 @@ def _entropy_key(name):
     return name + "_entropy" if isinstance(name, str) else (*name[:-1], name[-1] + "_entropy")
 
 
+KL_REF_LOC = ("kl_reference", "loc")  # [B, A]: the reference Gaussian of the ``"kl"`` output
+KL_REF_SCALE = ("kl_reference", "scale")
+
+
+def gaussian_head(dist: torch.distributions.Distribution) -> torch.distributions.Normal:
+    """The ``Normal`` of a single-Gaussian action distribution (an ``Independent`` or a bare
+    ``Normal``); other distributions are refused."""
+    base = dist.base_dist if isinstance(dist, torch.distributions.Independent) else dist
+    if not isinstance(base, torch.distributions.Normal):
+        raise TypeError(f"ppo.kl_reference=epoch needs a single Gaussian action head; {type(dist).__name__} is "
+                        "not one (use ppo.kl_reference=collect)")
+    return base
+
+
 def bounds_penalty(dist: torch.distributions.Distribution, bound: float) -> torch.Tensor:
     """mean over the batch of Σ relu(|μ| − bound)² over the means of ``dist``'s Gaussian heads
     (a composite's categorical heads have no mean to bound)."""
@@ -76,6 +90,7 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
         super().__init__(*args, clip_value=clip_value, **kwargs)
         self.bounds_coeff, self.bounds = float(bounds_coeff), float(bounds)
         self._bounds_loss: torch.Tensor | None = None
+        self._reference_kl: torch.Tensor | None = None
         if self.clip_value is not None:
             # the given float as is (the buffer holds it rounded to float32); True: clip_epsilon
             threshold = float(self.clip_value) if isinstance(clip_value, bool) else float(clip_value)
@@ -83,16 +98,24 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
             self.clip_value = threshold
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """TorchRL's outputs plus ``"kl"``: mean(r − 1 − log r) over the minibatch, r = π/π_old.
+        """TorchRL's outputs plus ``"kl"`` and ``"kl_collect"``.
 
-        TorchRL's ``"kl_approx"`` is mean(−log r), whose per-minibatch value can be negative and
-        is exactly 0 on the first minibatch after a collection. ``"kl"`` estimates the same
-        KL(π_old ‖ π) without bias and is never negative, so the adaptive rate can follow it.
-        It is built from TorchRL's own means (mean r is ``"mean_ratio"``): no extra pass.
+        ``"kl_collect"`` is mean(r − 1 − log r) over the minibatch, r = π/π_old with π_old the
+        collecting policy. TorchRL's ``"kl_approx"`` is mean(−log r), whose per-minibatch value
+        can be negative and is exactly 0 on the first minibatch after a collection;
+        ``"kl_collect"`` estimates the same KL(π_old ‖ π) without bias and is never negative. It
+        is built from TorchRL's own means (mean r is ``"mean_ratio"``): no extra pass.
+
+        ``"kl"`` is what the adaptive rate follows: ``"kl_collect"``, or, where the minibatch
+        carries a reference Gaussian (``KL_REF_LOC`` / ``KL_REF_SCALE`` [B, A], the policy at the
+        start of the epoch, HORA's reference), the analytic KL(reference ‖ π) summed over the
+        action and averaged over the minibatch.
         """
-        self._bounds_loss = None
+        self._bounds_loss = self._reference_kl = None
         out = super().forward(tensordict)
-        out.set("kl", (out.get("mean_ratio") - 1.0 + out.get("kl_approx")).clamp_min(0.0))
+        out.set("kl_collect", (out.get("mean_ratio") - 1.0 + out.get("kl_approx")).clamp_min(0.0))
+        out.set("kl", out.get("kl_collect") if self._reference_kl is None else self._reference_kl)
+        self._reference_kl = None
         if self._bounds_loss is not None:  # set by _log_weight, which holds this call's distribution
             out.set("loss_bounds", self._bounds_loss)
             self._bounds_loss = None
@@ -102,6 +125,10 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
         result = super()._log_weight(tensordict, adv_shape)
         if self.bounds_coeff > 0:
             self._bounds_loss = self.bounds_coeff * bounds_penalty(result[1], self.bounds)
+        if KL_REF_LOC in tensordict.keys(include_nested=True):
+            reference = torch.distributions.Normal(tensordict.get(KL_REF_LOC), tensordict.get(KL_REF_SCALE))
+            kl = torch.distributions.kl_divergence(reference, gaussian_head(result[1]))
+            self._reference_kl = kl.sum(-1).mean().detach()
         return result
 
     def load_state_dict(self, state_dict, *args, **kwargs):

@@ -14,6 +14,7 @@ from torchrl.envs import EnvBase, RewardSum, StepCounter, TransformedEnv
 from dexhier.modules.skill_policy import make_skill_ppo_actor
 from dexhier.objectives import PPOConfig, PPOLearner
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
+from dexhier.objectives.ppo_loss import KL_REF_LOC, KL_REF_SCALE, gaussian_head
 from dexhier.training import LoopConfig, StageParts, stage_collector, train
 
 
@@ -115,6 +116,56 @@ def test_loss_kl_is_zero_before_a_step_and_tracks_a_known_policy_shift():
     assert float(out["kl"]) >= 0
 
 
+def test_the_epoch_reference_kl_is_the_analytic_kl_from_the_given_gaussian():
+    learner, mb = learner_and_minibatch("cpu", 512)
+    loc, scale = mb.get(("skill", "action")), mb.get(("skill", "scale"))  # the policy as it is
+    with_reference = mb.clone()
+    with_reference.set(KL_REF_LOC, loc.clone())
+    with_reference.set(KL_REF_SCALE, scale.clone())
+    out = learner.loss(with_reference)
+    assert float(out["kl"]) == pytest.approx(0.0, abs=1e-7)
+    shifted = loc.clone()
+    shifted[:, 0] += 0.2  # one dim of the reference 0.2 away, at std 0.5
+    with_reference.set(KL_REF_LOC, shifted)
+    out = learner.loss(with_reference)
+    assert float(out["kl"]) == pytest.approx(0.2**2 / (2 * 0.5**2), rel=1e-4)
+    # the collecting policy's estimate is still there, and is what "kl" is without a reference
+    assert float(out["kl_collect"]) == pytest.approx(float(learner.loss(mb.clone())["kl"]), abs=1e-7)
+
+
+def test_kl_reference_epoch_measures_each_epoch_from_its_start_and_steps_the_rate_on_it():
+    torch.manual_seed(0)
+    learner, mb = learner_and_minibatch("cpu", 64)
+    learner = PPOLearner(learner.loss.actor_network, learner.loss.critic_network.critic,
+                         config=PPOConfig(minibatch_size=16, epochs=3, kl_reference="epoch", lr=1e-2),
+                         frames_per_batch=64, device="cpu")
+    rows, fed = [], []
+    step, schedule_step = learner.minibatch_step, learner.schedule.step
+    learner.minibatch_step = lambda m: rows.append(step(m)) or rows[-1]
+    learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
+    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64]).reshape(8, 8)
+    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool))
+    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool))
+    batch.set(("next", "reward"), torch.randn(8, 8, 1))
+    batch.set(("next", "obs"), torch.randn(8, 8, 8))
+    learner.update(batch)
+    assert len(rows) == 12 and len(fed) == 3
+    # every epoch's first minibatch is measured against the policy it starts from
+    for epoch in range(3):
+        assert float(rows[4 * epoch]["kl"]) == pytest.approx(0.0, abs=1e-7)
+        torch.testing.assert_close(fed[epoch], torch.stack([r["kl"] for r in rows[4 * epoch:4 * epoch + 4]]).mean())
+    # within an epoch the policy moves away from its start, and both KLs are logged
+    assert all(float(r["kl"]) > 0 for i, r in enumerate(rows) if i % 4)
+    assert all("kl_collect" in r for r in rows)
+
+
+def test_kl_reference_is_checked():
+    with pytest.raises(ValueError, match="kl_reference='previous'; choose one of"):
+        PPOConfig(kl_reference="previous")
+    with pytest.raises(TypeError, match="needs a single Gaussian action head"):
+        gaussian_head(torch.distributions.Categorical(logits=torch.zeros(2, 3)))
+
+
 def test_critic_loss_weighs_the_squared_error_as_hora():
     learner, mb = learner_and_minibatch("cpu", 256, normalize_value=False, clip_value=False, critic_coeff=4.0)
     out = learner.loss(mb.clone())
@@ -198,10 +249,14 @@ def test_value_clip_threshold_is_a_float_and_old_checkpoints_load():
     assert learner.loss.clip_value == cfg.clip_epsilon
 
 
-def test_minibatch_step_reads_nothing_back_from_the_device():
+@pytest.mark.parametrize("reference", [False, True])
+def test_minibatch_step_reads_nothing_back_from_the_device(reference):
     learner, mb = learner_and_minibatch("cpu", 64)
+    if reference:  # a minibatch of kl_reference="epoch"
+        mb.set(KL_REF_LOC, mb.get(("skill", "action")) + 0.1)
+        mb.set(KL_REF_SCALE, mb.get(("skill", "scale")).clone())
     row = step_on_meta(learner, mb)
-    assert {"loss_objective", "loss_critic", "grad_norm", "kl_approx"} <= set(row)
+    assert {"loss_objective", "loss_critic", "grad_norm", "kl_approx", "kl", "kl_collect"} <= set(row)
 
 
 def test_cuda_graph_option_refuses_the_cpu():
