@@ -25,6 +25,9 @@ Figures per (skill, axis, object), from :func:`skill_figures`:
   sagging, on the palm or falling.
 - ``rotate_reward``: the sum of ``("info", "rotate_reward")`` over an episode's held steps,
   averaged over the episodes.
+- ``reward_out_of_grasp``: the share of that rotation reward (pooled over the group's episodes)
+  earned in held steps after the grasp was lost (``ttf_grasp``'s end): what turning an object
+  that sags or tumbles out of the hand pays. NaN where the rotation reward sums to 0.
 - ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``: per-step means over the first
   episodes, faulted steps left out (as ``dexhier.evaluation.episodes.episode_figures``).
 - ``sim_faults``: faulted steps within the first episodes; ``episodes``: worlds in the group.
@@ -64,7 +67,8 @@ AXIS_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # commanded axis ids 0..5
 OBJECT_SETS = {"train": TRAIN_OBJECTS, "held-out": HELDOUT_OBJECTS}
 SKILL_SLOTS = ("teacher", "student")
 HOLD = "hold"  # the zero-action reference (``HoldSkill``)
-FIGURES = ("speed_clipped", "speed", "ttf", "ttf_grasp", "rotate_reward", *METRICS, "sim_faults")
+FIGURES = ("speed_clipped", "speed", "ttf", "ttf_grasp", "rotate_reward", "reward_out_of_grasp", *METRICS,
+           "sim_faults")
 GRASP_SAG = 0.02  # m below the start height at which ttf_grasp counts the grasp as lost
 
 
@@ -140,11 +144,16 @@ def skill_figures(data: TensorDictBase, *, control_dt: float, angvel_clip: float
            "speed": float((about * held).sum() / steps),
            "ttf": float(held.sum(1).mean() / data.shape[1]),
            "ttf_grasp": float(in_grasp.sum(1).mean() / data.shape[1]),
-           "rotate_reward": float((reward * held).sum(1).mean())}  # fmt: skip
+           "rotate_reward": float((reward * held).sum(1).mean()),
+           "reward_out_of_grasp": _share((reward * (held - in_grasp)).sum(), (reward * held).sum())}  # fmt: skip
     w = kept.float()
     row.update({m: float((_per_step(nxt.get(("info", m))) * w).sum() / w.sum().clamp_min(1)) for m in METRICS})
     row["sim_faults"] = int((faults & first).sum())
     return row
+
+
+def _share(part: torch.Tensor, total: torch.Tensor) -> float:
+    return float(part / total) if float(total) != 0.0 else math.nan
 
 
 def _per_step(x: torch.Tensor) -> torch.Tensor:

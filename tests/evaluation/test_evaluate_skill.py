@@ -154,7 +154,11 @@ def test_time_in_the_grasp_ends_where_the_object_first_sinks_below_its_start():
     6 held steps, the time in the grasp 2 (HORA's episode would have ended at the sag)."""
     row = _figures(_world(0.3 * Z, 4, end=6, sag=2))
     assert row["ttf"] == pytest.approx(6 / T) and row["ttf_grasp"] == pytest.approx(2 / T)
-    assert _figures(_world(0.3 * Z, 4))["ttf_grasp"] == 1.0  # held at its height throughout
+    assert row["reward_out_of_grasp"] == pytest.approx(4 / 6)  # 4 of the 6 held steps' rewards
+    held_throughout = _figures(_world(0.3 * Z, 4))
+    assert held_throughout["ttf_grasp"] == 1.0 and held_throughout["reward_out_of_grasp"] == 0.0
+    # pooled over the episodes: 4 of 16 rewarded steps after a sag
+    assert _figures(_world(0.3 * Z, 4, end=6, sag=2), _world(0.3 * Z, 4))["reward_out_of_grasp"] == pytest.approx(4 / 16)
     # a 3 cm sag is within a 4 cm band: still in the grasp
     assert skill_figures(_world(0.3 * Z, 4, sag=2), control_dt=DT, angvel_clip=0.5, grasp_sag=0.04)["ttf_grasp"] == 1.0
 
@@ -176,6 +180,7 @@ def test_worlds_pool_their_held_steps_and_average_their_ttf():
 def test_no_held_step_gives_nan_speeds():
     row = _figures(_world(0.3 * Z, 4, end=0))
     assert row["ttf"] == 0.0 and math.isnan(row["speed"]) and math.isnan(row["speed_clipped"])
+    assert math.isnan(row["reward_out_of_grasp"])
 
 
 # -- the run's layout -------------------------------------------------------------------------------
