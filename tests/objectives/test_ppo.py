@@ -116,6 +116,16 @@ def test_loss_kl_is_zero_before_a_step_and_tracks_a_known_policy_shift():
     assert float(out["kl"]) >= 0
 
 
+def _collected(mb: TensorDict, *, reward: torch.Tensor) -> TensorDict:
+    """The 64 rows of ``mb`` as a collected batch [8 worlds, 8 steps] with no episode end."""
+    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64]).reshape(8, 8)
+    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool))
+    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool))
+    batch.set(("next", "reward"), reward)
+    batch.set(("next", "obs"), torch.randn(8, 8, 8))
+    return batch
+
+
 def test_the_epoch_reference_kl_is_the_analytic_kl_from_the_given_gaussian():
     learner, mb = learner_and_minibatch("cpu", 512)
     loc, scale = mb.get(("skill", "action")), mb.get(("skill", "scale"))  # the policy as it is
@@ -143,12 +153,7 @@ def test_kl_reference_epoch_measures_each_epoch_from_its_start_and_steps_the_rat
     step, schedule_step = learner.minibatch_step, learner.schedule.step
     learner.minibatch_step = lambda m: rows.append(step(m)) or rows[-1]
     learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
-    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64]).reshape(8, 8)
-    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool))
-    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool))
-    batch.set(("next", "reward"), torch.randn(8, 8, 1))
-    batch.set(("next", "obs"), torch.randn(8, 8, 8))
-    learner.update(batch)
+    learner.update(_collected(mb, reward=torch.randn(8, 8, 1)))
     assert len(rows) == 12 and len(fed) == 3
     # every epoch's first minibatch is measured against the policy it starts from
     for epoch in range(3):
@@ -201,12 +206,7 @@ def test_adaptive_rate_steps_once_per_epoch_on_the_epochs_mean_kl():
     step, schedule_step = learner.minibatch_step, learner.schedule.step
     learner.minibatch_step = lambda m: seen.append(step(m)["kl"]) or {"kl": seen[-1]}
     learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
-    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64]).reshape(8, 8)
-    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool))
-    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool))
-    batch.set(("next", "reward"), torch.zeros(8, 8, 1))
-    batch.set(("next", "obs"), torch.randn(8, 8, 8))
-    learner.update(batch)
+    learner.update(_collected(mb, reward=torch.zeros(8, 8, 1)))
     assert len(seen) == 12 and len(fed) == 3  # 3 epochs of 4 minibatches
     for epoch in range(3):
         torch.testing.assert_close(fed[epoch], torch.stack(seen[4 * epoch:4 * epoch + 4]).mean())
