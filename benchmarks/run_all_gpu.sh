@@ -95,13 +95,17 @@ for g in $groups; do
       run "${stage}_leg" python -m dexhier.training.legs "$stage" --minutes "$leg_minutes" --limit-minutes "$leg_limit" --work "/root/runs/$stage" --export "$out/$stage" ;;
     candidate)
       # a fresh teacher beside the record, trained with the hydra overrides CANDIDATE_OVERRIDES
-      # (default: elliptic friction cones with impratio 10) in /root/runs/teacher_$CANDIDATE; it
-      # resumes in the next call, and its checkpoint, curve and config go to $out/teacher_$CANDIDATE
+      # (words; default, with CANDIDATE unset: elliptic friction cones with impratio 10, as
+      # physics_variants' elliptic_impratio_10) in /root/runs/teacher_$CANDIDATE; it resumes in the
+      # next call, and its checkpoint, curve and config go to $out/teacher_$CANDIDATE
+      if [ -n "${CANDIDATE_OVERRIDES+set}" ] && [ -z "${CANDIDATE:-}" ]; then
+        echo "CANDIDATE_OVERRIDES needs a CANDIDATE name (its run folder; resume=auto would continue another run)"; exit 2
+      fi
+      read -ra overrides <<< "${CANDIDATE_OVERRIDES-env.scene.cone=elliptic env.scene.impratio=10}"
       name=teacher_${CANDIDATE:-elliptic}; cand=/root/runs/$name
-      # shellcheck disable=SC2086  # the overrides are words on purpose
       run "$name" python experiments/train_skill_teacher.py preset=full out_dir="$cand" resume=auto \
         max_minutes="$leg_minutes" stop_by="$(( $(date +%s) + limit - 55 ))" logger=csv progress=false \
-        ${CANDIDATE_OVERRIDES:-env.scene.cone=elliptic env.scene.impratio=10}
+        "${overrides[@]}"
       mkdir -p "$out/$name" && cp "$cand"/latest.pt "$cand"/curve.csv "$cand"/config.yaml "$out/$name/" ;;
     *) echo "unknown group $g (tests env depth train profile targets levers campaign checks leg candidate)"; exit 2 ;;
   esac

@@ -25,9 +25,10 @@ Figures per (skill, axis, object), from :func:`skill_figures`:
   sagging, on the palm or falling.
 - ``rotate_reward``: the sum of ``("info", "rotate_reward")`` over an episode's held steps,
   averaged over the episodes.
-- ``reward_out_of_grasp``: the share of that rotation reward (pooled over the group's episodes)
-  earned in held steps after the grasp was lost (``ttf_grasp``'s end): what turning an object
-  that sags or tumbles out of the hand pays. NaN where the rotation reward sums to 0.
+- ``reward_out_of_grasp``: the share of the positive rotation reward (pooled over the group's
+  episodes) earned in held steps after the grasp was lost (``ttf_grasp``'s end): what turning
+  an object that sags or tumbles out of the hand pays, in [0, 1]. NaN where no held step
+  earned any.
 - ``torque``, ``work``, ``dof_acc``, ``dof_vel``, ``lin_vel``: per-step means over the first
   episodes, faulted steps left out (as ``dexhier.evaluation.episodes.episode_figures``).
 - ``sim_faults``: faulted steps within the first episodes; ``episodes``: worlds in the group.
@@ -139,13 +140,14 @@ def skill_figures(data: TensorDictBase, *, control_dt: float, angvel_clip: float
     in_grasp = held * (nxt.get(keys.OBJECT_POS)[..., 2] >= start_z - grasp_sag).float().cumprod(1)
     steps = held.sum()  # 0 gives NaN speeds: nothing was held
     reward = _per_step(nxt.get(("info", "rotate_reward")))
+    gain = reward.clamp_min(0.0)
     row = {"episodes": int(data.shape[0]),
            "speed_clipped": float((about.clamp(-angvel_clip, angvel_clip) * held).sum() / steps),
            "speed": float((about * held).sum() / steps),
            "ttf": float(held.sum(1).mean() / data.shape[1]),
            "ttf_grasp": float(in_grasp.sum(1).mean() / data.shape[1]),
            "rotate_reward": float((reward * held).sum(1).mean()),
-           "reward_out_of_grasp": _share((reward * (held - in_grasp)).sum(), (reward * held).sum())}  # fmt: skip
+           "reward_out_of_grasp": _share((gain * (held - in_grasp)).sum(), (gain * held).sum())}  # fmt: skip
     w = kept.float()
     row.update({m: float((_per_step(nxt.get(("info", m))) * w).sum() / w.sum().clamp_min(1)) for m in METRICS})
     row["sim_faults"] = int((faults & first).sum())

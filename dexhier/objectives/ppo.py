@@ -15,8 +15,10 @@ One :meth:`PPOLearner.update` consumes one collected batch ``[num_worlds, horizo
    advantages standardised over the batch (HORA) or per minibatch, clipped value loss, global gradient clipping and,
    optionally, HORA's adaptive-KL rate, stepped once per epoch on the epoch's mean ``"kl"``
    (``SyncFreeClipPPOLoss``): against the collecting policy by default, or, with
-   ``kl_reference="epoch"``, HORA's, against the policy at the start of the epoch (its Gaussian
-   on every row of the batch, one forward pass per epoch outside the minibatch step).
+   ``kl_reference="previous_epoch"``, HORA's: against each row's Gaussian as the loss computed it
+   one epoch earlier (one no-grad pass over the batch per update gives the collecting policy's;
+   each minibatch step writes its own back). With the teacher's running observation
+   normaliser, which moves in the loss's pass, a row's KL also holds the statistics' shift.
 
 With ``config.cuda_graph`` the minibatch step is captured once (``tensordict.nn.CudaGraphModule``,
 after one eager warm-up step) and replayed: the step is a few hundred small kernels whose
@@ -43,7 +45,7 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import CudaGraphModule, TensorDictModuleBase
+from tensordict.nn import CompositeDistribution, CudaGraphModule, TensorDictModuleBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
@@ -51,7 +53,14 @@ from torchrl.objectives.value import GAE
 from dexhier import distributed
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
 from dexhier.objectives.ppo_config import PPOConfig
-from dexhier.objectives.ppo_loss import KL_REF_LOC, KL_REF_SCALE, SyncFreeClipPPOLoss, gaussian_head
+from dexhier.objectives.ppo_loss import (
+    KL_REF_LOC,
+    KL_REF_SCALE,
+    POLICY_LOC,
+    POLICY_SCALE,
+    SyncFreeClipPPOLoss,
+    gaussian_head,
+)
 from dexhier.objectives.value_norm import (
     NORM_TARGET,
     NORM_VALUE,
@@ -103,6 +112,10 @@ class PPOLearner:
         if distributed.world_size() > 1 and config.normalize_advantage and config.advantage_norm_scope == "minibatch":
             raise ValueError("ppo.advantage_norm_scope='minibatch' with several ranks would standardise each rank's "
                              "share of a minibatch alone; use ppo.advantage_norm_scope=batch (pooled over the ranks)")
+        if config.kl_reference == "previous_epoch" and issubclass(getattr(actor, "distribution_class", object),
+                                                                   CompositeDistribution):
+            raise ValueError("ppo.kl_reference=previous_epoch needs a single Gaussian action head; this actor's "
+                             "distribution is composite (use ppo.kl_reference=collect)")
         self.config, self.device = config, torch.device(device)
         if config.cuda_graph and self.device.type != "cuda":
             raise ValueError(f"PPOConfig.cuda_graph needs a CUDA device, got {self.device}; set ppo.cuda_graph=false")
@@ -167,17 +180,21 @@ class PPOLearner:
         sums: dict[str, torch.Tensor] = {}
         steps = self.config.epochs * self.minibatches_per_epoch
         step = self._graph_step() if self.config.cuda_graph else self.minibatch_step
+        # HORA's reference: each row's Gaussian as the loss last computed it, from the collecting policy on
+        reference = self._policy_gaussian() if self.config.kl_reference == "previous_epoch" else None
         for _ in range(self.config.epochs):
-            reference = self._policy_gaussian() if self.config.kl_reference == "epoch" else None
             epoch_kl = 0.0
             for _ in range(self.minibatches_per_epoch):
                 if reference is None:
-                    minibatch = self.buffer.sample()
-                else:  # each row with the policy it had at the start of this epoch
+                    row = step(self.buffer.sample())
+                else:
                     minibatch, info = self.buffer.sample(return_info=True)
-                    minibatch.set(KL_REF_LOC, reference[0][info["index"]])
-                    minibatch.set(KL_REF_SCALE, reference[1][info["index"]])
-                row = step(minibatch)
+                    index = info["index"]
+                    minibatch.set(KL_REF_LOC, reference[0][index])
+                    minibatch.set(KL_REF_SCALE, reference[1][index])
+                    row = step(minibatch)
+                    reference[0][index] = row.pop(POLICY_LOC)  # copied out before the next replay
+                    reference[1][index] = row.pop(POLICY_SCALE)
                 epoch_kl = epoch_kl + row["kl"]
                 for k, v in row.items():
                     sums[k] = sums.get(k, 0.0) + v
@@ -192,8 +209,9 @@ class PPOLearner:
 
     @torch.no_grad()
     def _policy_gaussian(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """The current policy's Gaussian (loc, scale) [frames, A] on every row of the buffer,
-        in minibatch-sized chunks (the reference of ``kl_reference="epoch"``)."""
+        """The current (collecting) policy's Gaussian (loc, scale) [frames, A] on every row of
+        the buffer, in minibatch-sized chunks: the first reference of
+        ``kl_reference="previous_epoch"``."""
         data, size = self.buffer.storage[:len(self.buffer)], self.config.minibatch_size
         heads = [gaussian_head(self.loss.actor_network.get_dist(data[i:i + size].clone(False)))
                  for i in range(0, data.shape[0], size)]
@@ -214,7 +232,7 @@ class PPOLearner:
         grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.config.max_grad_norm)
         self.optimizer.step()
         row = {**{k: v.detach() for k, v in losses.items()}, "grad_norm": grad_norm.detach()}
-        row.update({k: out.get(k).detach() for k in _LOGGED if k in out.keys()})
+        row.update({k: out.get(k).detach() for k in (*_LOGGED, POLICY_LOC, POLICY_SCALE) if k in out.keys()})
         return row
 
     def _graph_step(self) -> CudaGraphModule:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 ADVANTAGE_NORM_SCOPES = ("batch", "minibatch")
-KL_REFERENCES = ("collect", "epoch")
+KL_REFERENCES = ("collect", "previous_epoch")
 
 
 @dataclass
@@ -16,10 +16,11 @@ class PPOConfig:
         lr: initial Adam learning rate.
         adaptive_kl: adapt the learning rate to ``target_kl`` after every epoch (HORA's rule,
             see ``adaptive_lr.AdaptiveKLLearningRate``); off: constant ``lr``.
-        kl_reference: the policy the schedule's KL is measured from. ``"collect"``: the
-            collecting policy, a sampled estimate that grows over the epochs of an update.
-            ``"epoch"`` (HORA): the policy at the start of the epoch, the analytic KL of the
-            Gaussian action (one Gaussian head only), which measures each epoch's change alone.
+        kl_reference: what the schedule's KL is measured against. ``"collect"``: the collecting
+            policy, a sampled estimate of KL(π_old ‖ π) that grows over the epochs of an update.
+            ``"previous_epoch"`` (HORA): each row's Gaussian as the loss last computed it (in
+            the previous epoch; the collecting policy in the first), the analytic KL(π ‖ that),
+            so each epoch's change is measured alone. One Gaussian action head only.
         target_kl: the KL the schedule aims for.
         kl_lr_factor: the schedule's step: the rate is divided by it above 2·target and
             multiplied by it below target/2 (HORA: 1.5).

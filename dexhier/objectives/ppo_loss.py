@@ -51,6 +51,7 @@ def _entropy_key(name):
 
 KL_REF_LOC = ("kl_reference", "loc")  # [B, A]: the reference Gaussian of the ``"kl"`` output
 KL_REF_SCALE = ("kl_reference", "scale")
+POLICY_LOC, POLICY_SCALE = "policy_loc", "policy_scale"  # [B, A] outputs: this pass's Gaussian, detached
 
 
 def gaussian_head(dist: torch.distributions.Distribution) -> torch.distributions.Normal:
@@ -58,8 +59,8 @@ def gaussian_head(dist: torch.distributions.Distribution) -> torch.distributions
     ``Normal``); other distributions are refused."""
     base = dist.base_dist if isinstance(dist, torch.distributions.Independent) else dist
     if not isinstance(base, torch.distributions.Normal):
-        raise TypeError(f"ppo.kl_reference=epoch needs a single Gaussian action head; {type(dist).__name__} is "
-                        "not one (use ppo.kl_reference=collect)")
+        raise TypeError(f"ppo.kl_reference=previous_epoch needs a single Gaussian action head; {type(dist).__name__} "
+                        "is not one (use ppo.kl_reference=collect)")
     return base
 
 
@@ -90,7 +91,7 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
         super().__init__(*args, clip_value=clip_value, **kwargs)
         self.bounds_coeff, self.bounds = float(bounds_coeff), float(bounds)
         self._bounds_loss: torch.Tensor | None = None
-        self._reference_kl: torch.Tensor | None = None
+        self._reference: tuple[torch.Tensor, torch.distributions.Normal] | None = None
         if self.clip_value is not None:
             # the given float as is (the buffer holds it rounded to float32); True: clip_epsilon
             threshold = float(self.clip_value) if isinstance(clip_value, bool) else float(clip_value)
@@ -107,15 +108,20 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
         is built from TorchRL's own means (mean r is ``"mean_ratio"``): no extra pass.
 
         ``"kl"`` is what the adaptive rate follows: ``"kl_collect"``, or, where the minibatch
-        carries a reference Gaussian (``KL_REF_LOC`` / ``KL_REF_SCALE`` [B, A], the policy at the
-        start of the epoch, HORA's reference), the analytic KL(reference ‖ π) summed over the
-        action and averaged over the minibatch.
+        carries a reference Gaussian (``KL_REF_LOC`` / ``KL_REF_SCALE`` [B, A]: each row's policy
+        as an earlier pass computed it, HORA's reference), the analytic KL(π ‖ reference) summed
+        over the action and averaged over the minibatch. Then ``"policy_loc"`` /
+        ``"policy_scale"`` [B, A] hold this pass's Gaussian, the next epoch's reference.
         """
-        self._bounds_loss = self._reference_kl = None
+        self._bounds_loss = self._reference = None
         out = super().forward(tensordict)
         out.set("kl_collect", (out.get("mean_ratio") - 1.0 + out.get("kl_approx")).clamp_min(0.0))
-        out.set("kl", out.get("kl_collect") if self._reference_kl is None else self._reference_kl)
-        self._reference_kl = None
+        if self._reference is None:
+            out.set("kl", out.get("kl_collect"))
+        else:
+            kl, policy = self._reference
+            out.update({"kl": kl, POLICY_LOC: policy.loc, POLICY_SCALE: policy.scale})
+            self._reference = None
         if self._bounds_loss is not None:  # set by _log_weight, which holds this call's distribution
             out.set("loss_bounds", self._bounds_loss)
             self._bounds_loss = None
@@ -126,9 +132,10 @@ class SyncFreeClipPPOLoss(ClipPPOLoss):
         if self.bounds_coeff > 0:
             self._bounds_loss = self.bounds_coeff * bounds_penalty(result[1], self.bounds)
         if KL_REF_LOC in tensordict.keys(include_nested=True):
+            head = gaussian_head(result[1])
+            policy = torch.distributions.Normal(head.loc.detach(), head.scale.detach())
             reference = torch.distributions.Normal(tensordict.get(KL_REF_LOC), tensordict.get(KL_REF_SCALE))
-            kl = torch.distributions.kl_divergence(reference, gaussian_head(result[1]))
-            self._reference_kl = kl.sum(-1).mean().detach()
+            self._reference = torch.distributions.kl_divergence(policy, reference).sum(-1).mean(), policy
         return result
 
     def load_state_dict(self, state_dict, *args, **kwargs):

@@ -157,6 +157,9 @@ def test_time_in_the_grasp_ends_where_the_object_first_sinks_below_its_start():
     assert row["reward_out_of_grasp"] == pytest.approx(4 / 6)  # 4 of the 6 held steps' rewards
     held_throughout = _figures(_world(0.3 * Z, 4))
     assert held_throughout["ttf_grasp"] == 1.0 and held_throughout["reward_out_of_grasp"] == 0.0
+    turned_back = _world(0.3 * Z, 4, end=6, sag=2)
+    turned_back.get(("next", "info", "rotate_reward"))[0, 2:] = -0.1  # the wrong way once out of the grasp
+    assert _figures(turned_back)["reward_out_of_grasp"] == 0.0  # only what the rotation earned counts
     # pooled over the episodes: 4 of 16 rewarded steps after a sag
     assert _figures(_world(0.3 * Z, 4, end=6, sag=2), _world(0.3 * Z, 4))["reward_out_of_grasp"] == pytest.approx(4 / 16)
     # a 3 cm sag is within a 4 cm band: still in the grasp

@@ -21,7 +21,7 @@ def learner_and_minibatch(device: str, batch: int = 4096, **config):
     actor = make_skill_ppo_actor(TensorDictModule(net, in_keys=["obs"], out_keys=[("skill", "action")]),
                                  action_dim=4, init_std=0.5).to(device)
     critic = ValueOperator(nn.Sequential(nn.Linear(8, 64), nn.ELU(), nn.Linear(64, 1)), in_keys=["obs"]).to(device)
-    cfg = PPOConfig(minibatch_size=batch, **config)  # defaults: clipped value loss, adaptive KL, value norm
+    cfg = PPOConfig(**{"minibatch_size": batch, **config})  # defaults: clipped value loss, adaptive KL, value norm
     learner = PPOLearner(actor, critic, config=cfg, frames_per_batch=batch, device=device)
     mb = TensorDict({"obs": torch.randn(batch, 8, device=device)}, batch_size=[batch], device=device)
     with torch.no_grad():

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import torch
 from helpers.ppo import learner_and_minibatch, step_on_meta
@@ -14,7 +16,13 @@ from torchrl.envs import EnvBase, RewardSum, StepCounter, TransformedEnv
 from dexhier.modules.skill_policy import make_skill_ppo_actor
 from dexhier.objectives import PPOConfig, PPOLearner
 from dexhier.objectives.adaptive_lr import AdaptiveKLLearningRate
-from dexhier.objectives.ppo_loss import KL_REF_LOC, KL_REF_SCALE, gaussian_head
+from dexhier.objectives.ppo_loss import (
+    KL_REF_LOC,
+    KL_REF_SCALE,
+    POLICY_LOC,
+    POLICY_SCALE,
+    gaussian_head,
+)
 from dexhier.training import LoopConfig, StageParts, stage_collector, train
 
 
@@ -126,47 +134,66 @@ def _collected(mb: TensorDict, *, reward: torch.Tensor) -> TensorDict:
     return batch
 
 
-def test_the_epoch_reference_kl_is_the_analytic_kl_from_the_given_gaussian():
+def test_the_reference_kl_is_the_analytic_kl_of_the_policy_from_the_given_gaussian():
     learner, mb = learner_and_minibatch("cpu", 512)
-    loc, scale = mb.get(("skill", "action")), mb.get(("skill", "scale"))  # the policy as it is
+    loc, scale = mb.get(("skill", "action")), mb.get(("skill", "scale"))  # the policy as it is (std 0.5)
     with_reference = mb.clone()
     with_reference.set(KL_REF_LOC, loc.clone())
     with_reference.set(KL_REF_SCALE, scale.clone())
     out = learner.loss(with_reference)
     assert float(out["kl"]) == pytest.approx(0.0, abs=1e-7)
-    shifted = loc.clone()
-    shifted[:, 0] += 0.2  # one dim of the reference 0.2 away, at std 0.5
-    with_reference.set(KL_REF_LOC, shifted)
-    out = learner.loss(with_reference)
-    assert float(out["kl"]) == pytest.approx(0.2**2 / (2 * 0.5**2), rel=1e-4)
+    torch.testing.assert_close(out[POLICY_LOC], loc)  # this pass's Gaussian, for the next epoch
+    torch.testing.assert_close(out[POLICY_SCALE], scale)
+    ref_loc, ref_scale = loc.clone(), scale.clone()
+    ref_loc[:, 0] += 0.2
+    ref_scale[:, 0] = 0.8  # one dim of the reference moved and wider
+    with_reference.set(KL_REF_LOC, ref_loc)
+    with_reference.set(KL_REF_SCALE, ref_scale)
+    # KL(N(m, 0.5) || N(m + 0.2, 0.8)), HORA's direction (the reverse is 0.39)
+    exact = math.log(0.8 / 0.5) + (0.5**2 + 0.2**2) / (2 * 0.8**2) - 0.5
+    assert float(learner.loss(with_reference)["kl"]) == pytest.approx(exact, rel=1e-4)
     # the collecting policy's estimate is still there, and is what "kl" is without a reference
+    out = learner.loss(with_reference)
     assert float(out["kl_collect"]) == pytest.approx(float(learner.loss(mb.clone())["kl"]), abs=1e-7)
 
 
-def test_kl_reference_epoch_measures_each_epoch_from_its_start_and_steps_the_rate_on_it():
+def test_previous_epoch_reference_is_each_rows_gaussian_from_the_epoch_before():
+    """HORA's rule: the first epoch measures from the collecting policy; each later minibatch
+    from the Gaussian the loss computed for the same rows one epoch earlier."""
     torch.manual_seed(0)
     learner, mb = learner_and_minibatch("cpu", 64)
     learner = PPOLearner(learner.loss.actor_network, learner.loss.critic_network.critic,
-                         config=PPOConfig(minibatch_size=16, epochs=3, kl_reference="epoch", lr=1e-2),
+                         config=PPOConfig(minibatch_size=16, epochs=3, kl_reference="previous_epoch", lr=1e-2),
                          frames_per_batch=64, device="cpu")
-    rows, fed = [], []
+    collecting = mb.get(("skill", "action")).clone()
+    seen, fed = [], []
     step, schedule_step = learner.minibatch_step, learner.schedule.step
-    learner.minibatch_step = lambda m: rows.append(step(m)) or rows[-1]
+
+    def record(minibatch):
+        row = step(minibatch)
+        seen.append((minibatch.get("obs").clone(), minibatch.get(KL_REF_LOC).clone(), row[POLICY_LOC].clone(),
+                     row["kl"]))
+        return row
+
+    learner.minibatch_step = record
     learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
     learner.update(_collected(mb, reward=torch.randn(8, 8, 1)))
-    assert len(rows) == 12 and len(fed) == 3
-    # every epoch's first minibatch is measured against the policy it starts from
+    assert len(seen) == 12 and len(fed) == 3
+    obs = mb.get("obs")
+    last = collecting.clone()  # each row's Gaussian mean as the loss last computed it
+    for x, ref, policy, _ in seen:
+        rows = torch.cdist(x, obs).argmin(1)  # the batch rows this minibatch holds
+        torch.testing.assert_close(ref, last[rows])
+        last[rows] = policy
+    assert float(seen[0][3]) == pytest.approx(0.0, abs=1e-7)  # nothing has moved yet
+    assert all(float(s[3]) > 0 for s in seen[1:])
     for epoch in range(3):
-        assert float(rows[4 * epoch]["kl"]) == pytest.approx(0.0, abs=1e-7)
-        torch.testing.assert_close(fed[epoch], torch.stack([r["kl"] for r in rows[4 * epoch:4 * epoch + 4]]).mean())
-    # within an epoch the policy moves away from its start, and both KLs are logged
-    assert all(float(r["kl"]) > 0 for i, r in enumerate(rows) if i % 4)
-    assert all("kl_collect" in r for r in rows)
+        torch.testing.assert_close(fed[epoch], torch.stack([s[3] for s in seen[4 * epoch:4 * epoch + 4]]).mean())
 
 
 def test_kl_reference_is_checked():
-    with pytest.raises(ValueError, match="kl_reference='previous'; choose one of"):
-        PPOConfig(kl_reference="previous")
+    with pytest.raises(ValueError, match="kl_reference='epoch'; choose one of"):
+        PPOConfig(kl_reference="epoch")
     with pytest.raises(TypeError, match="needs a single Gaussian action head"):
         gaussian_head(torch.distributions.Categorical(logits=torch.zeros(2, 3)))
 
@@ -252,11 +279,12 @@ def test_value_clip_threshold_is_a_float_and_old_checkpoints_load():
 @pytest.mark.parametrize("reference", [False, True])
 def test_minibatch_step_reads_nothing_back_from_the_device(reference):
     learner, mb = learner_and_minibatch("cpu", 64)
-    if reference:  # a minibatch of kl_reference="epoch"
+    if reference:  # a minibatch of kl_reference="previous_epoch"
         mb.set(KL_REF_LOC, mb.get(("skill", "action")) + 0.1)
         mb.set(KL_REF_SCALE, mb.get(("skill", "scale")).clone())
     row = step_on_meta(learner, mb)
     assert {"loss_objective", "loss_critic", "grad_norm", "kl_approx", "kl", "kl_collect"} <= set(row)
+    assert (POLICY_LOC in row) == reference
 
 
 def test_cuda_graph_option_refuses_the_cpu():

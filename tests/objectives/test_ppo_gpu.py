@@ -32,3 +32,31 @@ def test_graphed_minibatch_step_matches_the_eager_one():
     for p_e, p_g in zip(eager.params, graphed.params, strict=True):
         torch.testing.assert_close(p_g, p_e, rtol=1e-4, atol=1e-6)
     torch.testing.assert_close(graphed.schedule.lr, eager.schedule.lr)
+
+
+@pytest.mark.parametrize("kl_reference", ["collect", "previous_epoch"])
+def test_graphed_update_matches_the_eager_one(kl_reference):
+    """A whole update (GAE, epochs of minibatches, the adaptive rate) with the captured step
+    matches the eager one, with either KL reference (``previous_epoch`` adds reference keys to
+    every minibatch and writes the step's Gaussian back between replays)."""
+    from tensordict import TensorDict
+
+    learners = []
+    for graph in (False, True):
+        torch.manual_seed(0)
+        learners.append(learner_and_minibatch("cuda", 64, minibatch_size=16, epochs=3, cuda_graph=graph,
+                                              kl_reference=kl_reference))
+    metrics = []
+    for learner, mb in learners:
+        torch.manual_seed(1)  # the same minibatch order
+        batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64], device="cuda").reshape(8, 8)
+        batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool, device="cuda"))
+        batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool, device="cuda"))
+        batch.set(("next", "reward"), torch.linspace(-1, 1, 64, device="cuda").reshape(8, 8, 1))
+        batch.set(("next", "obs"), mb.get("obs").reshape(8, 8, 8).flip(0))
+        metrics.append(learner.update(batch))
+    (eager, _), (graphed, _) = learners
+    for k in ("kl", "kl_collect", "loss_objective"):
+        torch.testing.assert_close(metrics[1][k], metrics[0][k], rtol=1e-3, atol=1e-6)
+    for p_e, p_g in zip(eager.params, graphed.params, strict=True):
+        torch.testing.assert_close(p_g, p_e, rtol=1e-3, atol=1e-5)
