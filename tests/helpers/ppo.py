@@ -32,6 +32,18 @@ def learner_and_minibatch(device: str, batch: int = 4096, **config):
     return learner, mb
 
 
+def collected_batch(mb: TensorDict, *, reward: torch.Tensor, next_obs: torch.Tensor | None = None) -> TensorDict:
+    """The 64 rows of ``mb`` as a collected batch [8 worlds, 8 steps] with no episode end, on
+    ``mb``'s device (``next_obs`` [8, 8, 8]: random unless given)."""
+    device = mb.device
+    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64], device=device).reshape(8, 8)
+    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool, device=device))
+    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool, device=device))
+    batch.set(("next", "reward"), reward.to(device))
+    batch.set(("next", "obs"), torch.randn(8, 8, 8, device=device) if next_obs is None else next_obs)
+    return batch
+
+
 class HostToMetaCopies(TorchFunctionMode):
     """Records every call that puts host data on the meta device (``torch.tensor(x,
     device=...)``, ``cpu_tensor.to(...)``, ``copy_`` from the CPU): on CUDA each is a

@@ -6,7 +6,7 @@ import math
 
 import pytest
 import torch
-from helpers.ppo import learner_and_minibatch, step_on_meta
+from helpers.ppo import collected_batch, learner_and_minibatch, step_on_meta
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -124,16 +124,6 @@ def test_loss_kl_is_zero_before_a_step_and_tracks_a_known_policy_shift():
     assert float(out["kl"]) >= 0
 
 
-def _collected(mb: TensorDict, *, reward: torch.Tensor) -> TensorDict:
-    """The 64 rows of ``mb`` as a collected batch [8 worlds, 8 steps] with no episode end."""
-    batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64]).reshape(8, 8)
-    batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool))
-    batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool))
-    batch.set(("next", "reward"), reward)
-    batch.set(("next", "obs"), torch.randn(8, 8, 8))
-    return batch
-
-
 def test_the_reference_kl_is_the_analytic_kl_of_the_policy_from_the_given_gaussian():
     learner, mb = learner_and_minibatch("cpu", 512)
     loc, scale = mb.get(("skill", "action")), mb.get(("skill", "scale"))  # the policy as it is (std 0.5)
@@ -177,7 +167,7 @@ def test_previous_epoch_reference_is_each_rows_gaussian_from_the_epoch_before():
 
     learner.minibatch_step = record
     learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
-    learner.update(_collected(mb, reward=torch.randn(8, 8, 1)))
+    learner.update(collected_batch(mb, reward=torch.randn(8, 8, 1)))
     assert len(seen) == 12 and len(fed) == 3
     obs = mb.get("obs")
     last = collecting.clone()  # each row's Gaussian mean as the loss last computed it
@@ -233,7 +223,7 @@ def test_adaptive_rate_steps_once_per_epoch_on_the_epochs_mean_kl():
     step, schedule_step = learner.minibatch_step, learner.schedule.step
     learner.minibatch_step = lambda m: seen.append(step(m)["kl"]) or {"kl": seen[-1]}
     learner.schedule.step = lambda kl: fed.append(kl) or schedule_step(kl)
-    learner.update(_collected(mb, reward=torch.zeros(8, 8, 1)))
+    learner.update(collected_batch(mb, reward=torch.zeros(8, 8, 1)))
     assert len(seen) == 12 and len(fed) == 3  # 3 epochs of 4 minibatches
     for epoch in range(3):
         torch.testing.assert_close(fed[epoch], torch.stack(seen[4 * epoch:4 * epoch + 4]).mean())

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
-from helpers.ppo import learner_and_minibatch, step_without_sync
+from helpers.ppo import collected_batch, learner_and_minibatch, step_without_sync
 
 pytestmark = pytest.mark.gpu
 
@@ -39,8 +39,6 @@ def test_graphed_update_matches_the_eager_one(kl_reference):
     """A whole update (GAE, epochs of minibatches, the adaptive rate) with the captured step
     matches the eager one, with either KL reference (``previous_epoch`` adds reference keys to
     every minibatch and writes the step's Gaussian back between replays)."""
-    from tensordict import TensorDict
-
     learners = []
     for graph in (False, True):
         torch.manual_seed(0)
@@ -49,11 +47,8 @@ def test_graphed_update_matches_the_eager_one(kl_reference):
     metrics = []
     for learner, mb in learners:
         torch.manual_seed(1)  # the same minibatch order
-        batch = TensorDict({k: mb.get(k) for k in mb.keys(True, True)}, [64], device="cuda").reshape(8, 8)
-        batch.set(("next", "done"), torch.zeros(8, 8, 1, dtype=torch.bool, device="cuda"))
-        batch.set(("next", "terminated"), torch.zeros(8, 8, 1, dtype=torch.bool, device="cuda"))
-        batch.set(("next", "reward"), torch.linspace(-1, 1, 64, device="cuda").reshape(8, 8, 1))
-        batch.set(("next", "obs"), mb.get("obs").reshape(8, 8, 8).flip(0))
+        batch = collected_batch(mb, reward=torch.linspace(-1, 1, 64, device="cuda").reshape(8, 8, 1),
+                                next_obs=mb.get("obs").reshape(8, 8, 8).flip(0))
         metrics.append(learner.update(batch))
     (eager, _), (graphed, _) = learners
     for k in ("kl", "kl_collect", "loss_objective"):
