@@ -1,0 +1,8 @@
+- preset=demo
+- episodes_per_variant=8
+- video.enabled=false
+- plots=false
+- teacher.checkpoint=null
+- hold=true
+- env.scene.cone=elliptic
+- out_dir=benchmarks/results/skill_eval/contact-cone-hold-cpu-2026-12-24/hold_elliptic1
